@@ -1,0 +1,56 @@
+"""The public API that plugins import: ``from gluekit.api import ...``.
+
+Plugins import nothing else from gluekit, so the core can change inside.
+"""
+
+from gluekit.atomic import open_atomic, write_bytes, write_text
+from gluekit.errors import InputError, PluginError, StageError
+from gluekit.plugin import KINDS, Message, NoParams, Params, Plugin, RunContext, ScanState
+from gluekit.transforms import (
+    apply_transform,
+    invert_transform,
+    make_transform,
+    rotation_about,
+)
+from gluekit.types import (
+    CheckFailure,
+    CheckReport,
+    Cloud,
+    Curve,
+    FitStats,
+    GunEvent,
+    Program,
+    SeamPoints,
+    ToolPath,
+    frozen_array,
+)
+
+__all__ = [
+    "KINDS",
+    "CheckFailure",
+    "CheckReport",
+    "Cloud",
+    "Curve",
+    "FitStats",
+    "GunEvent",
+    "InputError",
+    "Message",
+    "NoParams",
+    "Params",
+    "Plugin",
+    "PluginError",
+    "Program",
+    "RunContext",
+    "ScanState",
+    "SeamPoints",
+    "StageError",
+    "ToolPath",
+    "apply_transform",
+    "frozen_array",
+    "invert_transform",
+    "make_transform",
+    "open_atomic",
+    "rotation_about",
+    "write_bytes",
+    "write_text",
+]

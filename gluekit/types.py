@@ -1,0 +1,362 @@
+"""Data types that cross stage boundaries.
+
+Every type is a frozen dataclass of float64 numpy arrays, made read-only in
+``__post_init__``. Lengths are millimetres, angles degrees at the boundaries,
+times seconds. Each geometric type names the frame its coordinates are in
+(``"scan"`` for the input scan's own coordinates, ``"robot"`` for the robot's
+base/user frame after the process stage).
+
+Why frozen arrays: a plugin must never mutate what another stage handed it;
+a read-only array turns such a bug into an immediate error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import BSpline
+
+FloatArray = NDArray[np.float64]
+SeamKind = Literal["web", "step"]
+
+
+def frozen_array(value: Any, shape: tuple[int | None, ...], name: str) -> FloatArray:
+    """Return ``value`` as a read-only float64 array, checking its shape.
+
+    ``None`` in ``shape`` matches any length.
+    """
+    arr = np.array(value, dtype=np.float64)
+    if arr.ndim != len(shape) or any(
+        want is not None and got != want for got, want in zip(arr.shape, shape, strict=True)
+    ):
+        want_txt = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"{name}: expected shape {want_txt}, got {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _optional(value: Any, shape: tuple[int | None, ...], name: str, n: int) -> FloatArray | None:
+    if value is None:
+        return None
+    arr = frozen_array(value, shape, name)
+    if arr.shape[0] != n:
+        raise ValueError(f"{name}: expected {n} rows to match points, got {arr.shape[0]}")
+    return arr
+
+
+@dataclass(frozen=True, slots=True)
+class Cloud:
+    """A point cloud.
+
+    points : (N, 3) float64, mm, in ``frame``.
+    normals : optional (N, 3) float64 unit vectors, in ``frame``.
+    colors : optional (N, 3) float64 RGB in [0, 1].
+    intensity : optional (N,) float64, sensor units.
+    extra : other per-point properties by name, each (N,) or (N, k).
+    """
+
+    points: FloatArray
+    frame: str = "scan"
+    normals: FloatArray | None = None
+    colors: FloatArray | None = None
+    intensity: FloatArray | None = None
+    extra: dict[str, FloatArray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        pts = frozen_array(self.points, (None, 3), "Cloud.points")
+        n = pts.shape[0]
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "normals", _optional(self.normals, (None, 3), "Cloud.normals", n))
+        object.__setattr__(self, "colors", _optional(self.colors, (None, 3), "Cloud.colors", n))
+        object.__setattr__(
+            self, "intensity", _optional(self.intensity, (None,), "Cloud.intensity", n)
+        )
+        extra = {}
+        for key, val in self.extra.items():
+            arr = np.array(val)
+            if arr.shape[:1] != (n,):
+                raise ValueError(f"Cloud.extra[{key!r}]: expected {n} rows, got {arr.shape}")
+            arr.setflags(write=False)
+            extra[key] = arr
+        object.__setattr__(self, "extra", extra)
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    def select(self, mask_or_index: NDArray[Any]) -> Cloud:
+        """Return the sub-cloud picked by a boolean mask or an index array."""
+        idx = np.asarray(mask_or_index)
+
+        def pick(a: FloatArray | None) -> FloatArray | None:
+            return None if a is None else a[idx]
+
+        return Cloud(
+            points=self.points[idx],
+            frame=self.frame,
+            normals=pick(self.normals),
+            colors=pick(self.colors),
+            intensity=pick(self.intensity),
+            extra={k: v[idx] for k, v in self.extra.items()},
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class SeamPoints:
+    """Support points of one seam, as an extractor found them.
+
+    id : stable seam id, e.g. ``"s03-left"``.
+    kind : ``"web"`` (tall wall) or ``"step"`` (flange edge).
+    points : (N, 3) float64, mm, in ``frame``; ordered along the seam when
+        ``ordered`` is true.
+    skin_normals, wall_normals : (N, 3) unit vectors pointing out of the
+        material into the air, in ``frame``.
+    stringer, side : labels of the stringer and which side of it.
+    wall_height_mm : height of the wall above the skin at this corner.
+    gaps_mm : (G, 2) arc-length intervals [start, end] (mm, from the first
+        point) that were bridged because no data was there.
+    """
+
+    id: str
+    kind: SeamKind
+    points: FloatArray
+    skin_normals: FloatArray
+    wall_normals: FloatArray
+    frame: str = "scan"
+    stringer: str = ""
+    side: str = ""
+    ordered: bool = True
+    wall_height_mm: float = float("nan")
+    gaps_mm: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    def __post_init__(self) -> None:
+        pts = frozen_array(self.points, (None, 3), f"SeamPoints[{self.id}].points")
+        n = pts.shape[0]
+        object.__setattr__(self, "points", pts)
+        for name in ("skin_normals", "wall_normals"):
+            arr = frozen_array(getattr(self, name), (None, 3), f"SeamPoints[{self.id}].{name}")
+            if arr.shape[0] != n:
+                raise ValueError(f"SeamPoints[{self.id}].{name}: expected {n} rows")
+            object.__setattr__(self, name, arr)
+        gaps = frozen_array(np.reshape(self.gaps_mm, (-1, 2)), (None, 2), "gaps_mm")
+        object.__setattr__(self, "gaps_mm", gaps)
+
+
+@dataclass(frozen=True, slots=True)
+class FitStats:
+    """Quality of a fitted seam against its support points (mm)."""
+
+    rms_mm: float
+    max_mm: float
+    coverage: float = 1.0
+    gaps_bridged: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class Curve:
+    """A fitted seam: a clamped B-spline (a polyline is degree 1).
+
+    knots : (K,) float64, the full clamped knot vector, parameter u in [0, 1].
+    control_points : (C, 3) float64, mm, in ``frame``; K = C + degree + 1.
+    normal_u : (S,) increasing parameters at which the face normals are known.
+    skin_normals, wall_normals : (S, 3) unit normals at ``normal_u``, pointing
+        into the air, in ``frame``; interpolate with ``normals_at``.
+    gaps_mm : (G, 2) bridged arc-length intervals, as in ``SeamPoints``.
+    """
+
+    seam_id: str
+    kind: SeamKind
+    degree: int
+    knots: FloatArray
+    control_points: FloatArray
+    normal_u: FloatArray
+    skin_normals: FloatArray
+    wall_normals: FloatArray
+    fit: FitStats
+    frame: str = "scan"
+    stringer: str = ""
+    side: str = ""
+    closed: bool = False
+    gaps_mm: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    def __post_init__(self) -> None:
+        ctrl = frozen_array(self.control_points, (None, 3), f"Curve[{self.seam_id}].control_points")
+        knots = frozen_array(self.knots, (None,), f"Curve[{self.seam_id}].knots")
+        if knots.shape[0] != ctrl.shape[0] + self.degree + 1:
+            raise ValueError(
+                f"Curve[{self.seam_id}]: {knots.shape[0]} knots for {ctrl.shape[0]} control "
+                f"points of degree {self.degree}; expected {ctrl.shape[0] + self.degree + 1}"
+            )
+        object.__setattr__(self, "control_points", ctrl)
+        object.__setattr__(self, "knots", knots)
+        nu = frozen_array(self.normal_u, (None,), "normal_u")
+        object.__setattr__(self, "normal_u", nu)
+        for name in ("skin_normals", "wall_normals"):
+            arr = frozen_array(getattr(self, name), (nu.shape[0], 3), name)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(
+            self, "gaps_mm", frozen_array(np.reshape(self.gaps_mm, (-1, 2)), (None, 2), "gaps_mm")
+        )
+
+    @property
+    def spline(self) -> BSpline:
+        """The curve as a scipy ``BSpline`` of u in [0, 1]."""
+        return BSpline(self.knots, self.control_points, self.degree, extrapolate=False)
+
+    def evaluate(self, u: NDArray[Any], derivative: int = 0) -> FloatArray:
+        """Points (or derivatives) at parameters ``u``; (M, 3), mm, in ``frame``."""
+        u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+        spl = self.spline if derivative == 0 else self.spline.derivative(derivative)
+        return np.asarray(spl(u), dtype=float)
+
+    def arc_length_table(self, n: int = 2000) -> tuple[FloatArray, FloatArray]:
+        """Dense (u, s_mm) table of cumulative arc length along the curve."""
+        u = np.linspace(0.0, 1.0, max(n, 2 * self.control_points.shape[0] + 2))
+        p = self.evaluate(u)
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+        return u, s
+
+    @property
+    def length_mm(self) -> float:
+        """Arc length of the curve, mm."""
+        return float(self.arc_length_table()[1][-1])
+
+    def sample(self, step_mm: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Samples at most ``step_mm`` apart along the arc.
+
+        Returns (u (M,), s_mm (M,), points (M, 3) in ``frame``); the first and
+        last samples are the curve's ends.
+        """
+        u_tab, s_tab = self.arc_length_table()
+        length = s_tab[-1]
+        m = max(2, int(np.ceil(length / step_mm)) + 1)
+        s = np.linspace(0.0, length, m)
+        u = np.interp(s, s_tab, u_tab)
+        return u, s, self.evaluate(u)
+
+    def normals_at(self, u: NDArray[Any]) -> tuple[FloatArray, FloatArray]:
+        """Skin and wall unit normals at parameters ``u`` (linear, renormalised)."""
+        u = np.asarray(u, dtype=float)
+
+        def interp(vecs: FloatArray) -> FloatArray:
+            if vecs.shape[0] == 1:
+                out = np.repeat(vecs, u.shape[0], axis=0)
+            else:
+                out = np.stack([np.interp(u, self.normal_u, vecs[:, k]) for k in range(3)], 1)
+            return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+        return interp(self.skin_normals), interp(self.wall_normals)
+
+
+@dataclass(frozen=True, slots=True)
+class GunEvent:
+    """Switch the dispensing gun at arc length ``s_mm`` along the path.
+
+    ``lead_s`` is how early the signal is sent before the TCP reaches
+    ``s_mm`` (time anticipation); ``pose_index`` is the pose the event is
+    attached to in the program.
+    """
+
+    s_mm: float
+    on: bool
+    pose_index: int
+    lead_s: float = 0.0
+    lead_mm: float = 0.0
+
+
+MotionRole = Literal["approach", "lead_in", "bead", "lead_out", "retract"]
+
+
+@dataclass(frozen=True, slots=True)
+class ToolPath:
+    """Poses of the tool centre point along one seam.
+
+    poses : (M, 4, 4) float64, ``frame_from_tcp`` transforms, mm. Tool
+        convention: z is the tool axis pointing out of the nozzle towards the
+        work (into the corner), x is the direction of travel.
+    s_mm : (M,) arc length along the seam of each pose (approach/retract
+        poses repeat the end values).
+    roles : one of ``approach, lead_in, bead, lead_out, retract`` per pose.
+    speed_mm_s : (M,) programmed TCP speed arriving at each pose.
+    flow_ml_s : (M,) dispensed flow on the segment arriving at each pose.
+    """
+
+    seam_id: str
+    poses: FloatArray
+    s_mm: FloatArray
+    roles: tuple[str, ...]
+    frame: str = "scan"
+    speed_mm_s: FloatArray | None = None
+    flow_ml_s: FloatArray | None = None
+    bead_radius_mm: float = 0.0
+    gun_events: tuple[GunEvent, ...] = ()
+    kind: str = "web"
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        poses = frozen_array(self.poses, (None, 4, 4), f"ToolPath[{self.seam_id}].poses")
+        m = poses.shape[0]
+        object.__setattr__(self, "poses", poses)
+        object.__setattr__(self, "s_mm", frozen_array(self.s_mm, (m,), "ToolPath.s_mm"))
+        if len(self.roles) != m:
+            raise ValueError(f"ToolPath[{self.seam_id}]: {len(self.roles)} roles for {m} poses")
+        object.__setattr__(self, "roles", tuple(self.roles))
+        for name in ("speed_mm_s", "flow_ml_s"):
+            val = getattr(self, name)
+            if val is not None:
+                object.__setattr__(self, name, frozen_array(val, (m,), f"ToolPath.{name}"))
+
+    @property
+    def positions(self) -> FloatArray:
+        """(M, 3) TCP positions, mm, in ``frame``."""
+        return self.poses[:, :3, 3]
+
+
+@dataclass(frozen=True, slots=True)
+class Program:
+    """A robot program as the post-processor wrote it.
+
+    files : file name → text (CRLF line ends where the controller wants
+        them); the orchestrator writes them under ``programs/``.
+    readback : seam id → (M, 4, 4) robot-frame poses parsed back from the
+        written text, for the checks to verify what will actually run.
+    """
+
+    name: str
+    post: str
+    files: dict[str, str]
+    robot: str = ""
+    line_counts: dict[str, int] = field(default_factory=dict)
+    readback: dict[str, FloatArray] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class CheckFailure:
+    """One failed check at one place: what, by how much, where."""
+
+    check: str
+    what: str
+    seam_id: str = ""
+    pose_index: int = -1
+    s_mm: float = float("nan")
+    value: float = float("nan")
+    limit: float = float("nan")
+
+
+@dataclass(frozen=True, slots=True)
+class CheckReport:
+    """Outcome of one check plugin over all tool paths.
+
+    ``passed`` false makes the scan ``held``. ``metrics`` holds summary
+    numbers (worst margins, % reachable); ``series`` optional per-seam arrays
+    for plots (e.g. joint trajectories, degrees).
+    """
+
+    name: str
+    passed: bool
+    failures: tuple[CheckFailure, ...] = ()
+    metrics: dict[str, float] = field(default_factory=dict)
+    series: dict[str, Any] = field(default_factory=dict)
