@@ -116,6 +116,8 @@ class RunContext:
     calibration : name → 4×4 array (``robot_from_tracker``,
         ``flange_from_tcp``) plus ``"meta"`` with residuals and file hashes.
     stage : the stage being run (set by the orchestrator).
+    cloud : the filtered scan cloud (scan frame), once the filters have run;
+        checks use it for clearance.
     """
 
     scan_path: Path | None = None
@@ -126,6 +128,7 @@ class RunContext:
     logger: logging.Logger = field(default_factory=lambda: logging.getLogger("gluekit"))
     messages: list[Message] = field(default_factory=list)
     stage: str = ""
+    cloud: Cloud | None = None
 
     def info(self, text: str) -> None:
         """Record an informational message for this stage."""
