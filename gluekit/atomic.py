@@ -29,12 +29,12 @@ def open_atomic(path: Path, mode: str = "w", newline: str | None = None) -> Iter
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        Path(tmp).replace(path)
         done = True
     finally:
         if not done:
             with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)
+                Path(tmp).unlink()
 
 
 def write_text(path: Path, text: str, newline: str | None = "") -> Path:

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 from pydantic import BaseModel, ConfigDict
 
 if TYPE_CHECKING:
-    from gluekit.types import Cloud, CheckReport, Curve, Program, SeamPoints, ToolPath
+    from gluekit.types import CheckReport, Cloud, Curve, Program, SeamPoints, ToolPath
 
 KINDS = (
     "loader",

@@ -1,0 +1,43 @@
+# gluekit: `make demo` and `make test` set everything up on a fresh machine.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.gluekit-installed
+DEMO_OUT := out/demo
+
+.PHONY: setup demo test lint bench reference clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	bash .ci/system-deps.sh
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+# The main job: a batch over the samples, FANUC cell; held/failed scans (exit 1) are
+# results too, a broken batch (exit 2) fails the target.
+demo: setup
+	@code=0; $(BIN)/gluekit batch samples/panels --cell recipes/cells/fanuc-m900ia.yaml \
+		-o $(DEMO_OUT) || code=$$?; \
+	echo "wrote:"; find $(DEMO_OUT) -type f ! -name '.*' | sort | sed 's/^/  /'; \
+	test $$code -le 1
+
+test: setup
+	bash .ci/system-deps.sh --browser
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest -q
+
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+bench: setup
+	for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+reference: setup
+	$(BIN)/gluekit plugins --markdown > docs/recipe-reference.md
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

@@ -1,0 +1,416 @@
+"""Recipes (one per panel type) and cells (one per robot cell): loading and validation.
+
+Both are YAML with ``gluekit: 1``. Every problem is collected, then raised
+together as one ``RecipeError`` with ``file:line:column``, the key path, what
+was expected and what was found, and a "did you mean" for unknown names.
+Paths inside a file resolve relative to that file. Validation finishes before
+any scan is read.
+
+Recipe keys and the stage kind each names::
+
+    load: loader   filters: [filter]   extract: extractor   fit: fitter
+    frames: frames   process: process   check: [check]   report: [report]
+
+A stage is ``{plugin: NAME, <param>: <value>, ...}``. A cell names the robot,
+the post-processor (``post:``), calibration files and the upload target;
+see docs/architecture.md.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from pydantic import ValidationError
+
+from gluekit.errors import PluginError, Problem, RecipeError
+from gluekit.plugin import Params
+from gluekit.registry import Registry, get_registry
+from gluekit.transforms import check_rigid
+from gluekit.yamlpos import KeyPath, Marks, load_yaml
+
+SCHEMA_VERSION = 1
+SINGLE_STAGES = {
+    "load": "loader",
+    "extract": "extractor",
+    "fit": "fitter",
+    "frames": "frames",
+    "process": "process",
+}
+LIST_STAGES = {"filters": "filter", "check": "check", "report": "report"}
+RECIPE_KEYS = (
+    "gluekit",
+    "name",
+    "description",
+    "units",
+    "plugin_paths",
+    *SINGLE_STAGES,
+    *LIST_STAGES,
+)
+CELL_KEYS = (
+    "gluekit",
+    "name",
+    "description",
+    "robot",
+    "post",
+    "calibration",
+    "upload",
+    "plugin_paths",
+)
+ROBOT_KEYS = ("model", "urdf", "world_from_base")
+CALIBRATION_KEYS = ("robot_from_tracker", "flange_from_tcp")
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """One configured plugin: kind, plugin name and its validated parameters."""
+
+    kind: str
+    plugin: str
+    params: Params
+    key: str = ""
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """A validated recipe. Stages left out are None or empty and get skipped."""
+
+    name: str
+    path: Path
+    sha256: str
+    units: str = "mm"
+    description: str = ""
+    load: StageSpec | None = None
+    filters: tuple[StageSpec, ...] = ()
+    extract: StageSpec | None = None
+    fit: StageSpec | None = None
+    frames: StageSpec | None = None
+    process: StageSpec | None = None
+    check: tuple[StageSpec, ...] = ()
+    report: tuple[StageSpec, ...] = ()
+    overrides: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The cell's robot: a built-in model name or an URDF, and where its base stands."""
+
+    model: str
+    urdf: Path | None = None
+    world_from_base: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A validated cell: robot, post-processor, calibration and upload target."""
+
+    name: str
+    path: Path
+    sha256: str
+    robot: RobotSpec
+    post: StageSpec
+    upload: StageSpec | None = None
+    calibration: dict[str, Any] = field(default_factory=dict)
+
+
+def suggest(name: str, choices: list[str]) -> str:
+    """A " (did you mean `x`?)" suffix when a close match exists."""
+    close = difflib.get_close_matches(str(name), choices, n=1, cutoff=0.6)
+    return f" (did you mean `{close[0]}`?)" if close else ""
+
+
+def sha256_file(path: Path) -> str:
+    """Hex sha256 of a file's bytes."""
+    h = hashlib.sha256()
+    with Path(path).open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+class _Checker:
+    """Collects problems for one file while building its specs."""
+
+    def __init__(self, marks: Marks, registry: Registry) -> None:
+        self.marks = marks
+        self.registry = registry
+        self.problems: list[Problem] = []
+
+    def add(self, path: KeyPath, text: str) -> None:
+        self.problems.append(self.marks.problem(path, text))
+
+    def keys(self, data: dict[str, Any], allowed: tuple[str, ...], path: KeyPath) -> None:
+        for key in data:
+            if key not in allowed:
+                self.add(
+                    (*path, key),
+                    f"unknown key {key!r}{suggest(key, list(allowed))}; "
+                    f"expected one of: {', '.join(allowed)}",
+                )
+
+    def header(self, data: Any) -> bool:
+        if not isinstance(data, dict):
+            self.add((), f"expected a mapping at the top level, got {type(data).__name__}")
+            return False
+        if "gluekit" not in data:
+            self.add((), "missing key 'gluekit' (the schema version); expected `gluekit: 1`")
+        elif data["gluekit"] != SCHEMA_VERSION:
+            self.add(("gluekit",), f"unsupported schema version {data['gluekit']!r}; expected 1")
+        return True
+
+    def stage(self, raw: Any, kind: str, path: KeyPath) -> StageSpec | None:
+        if isinstance(raw, str):
+            raw = {"plugin": raw}
+        if not isinstance(raw, dict):
+            self.add(path, f"expected a mapping like {{plugin: NAME, ...}}, got {raw!r}")
+            return None
+        name = raw.get("plugin")
+        if not isinstance(name, str):
+            self.add(path, f"missing key 'plugin' (the name of a {kind} plugin)")
+            return None
+        if not self.registry.has(kind, name):
+            names = [n for _, n in self.registry.names(kind)]
+            self.add(
+                (*path, "plugin"),
+                f"unknown {kind} plugin {name!r}{suggest(name, names)}; "
+                f"known: {', '.join(names) or 'none'}",
+            )
+            return None
+        try:
+            plugin = self.registry.get(kind, name)
+        except PluginError as err:
+            self.add((*path, "plugin"), str(err))
+            return None
+        values = {k: v for k, v in raw.items() if k != "plugin"}
+        try:
+            params = plugin.params.model_validate(values)
+        except ValidationError as err:
+            self._param_errors(err, plugin.params, path)
+            return None
+        return StageSpec(kind, name, params, key=".".join(str(p) for p in path))
+
+    def _param_errors(self, err: ValidationError, model: type[Params], path: KeyPath) -> None:
+        fields = list(model.model_fields)
+        for e in err.errors():
+            loc = tuple(e["loc"])
+            where = (*path, *loc)
+            if e["type"] == "extra_forbidden":
+                self.add(
+                    where,
+                    f"unknown parameter {loc[-1]!r}{suggest(str(loc[-1]), fields)}; "
+                    f"expected one of: {', '.join(fields) or '(none)'}",
+                )
+                continue
+            info = model.model_fields.get(str(loc[0])) if loc else None
+            expected = _describe_field(info) if info is not None else ""
+            self.add(where, f"{e['msg']}; got {e.get('input')!r}{expected}")
+
+
+def _describe_field(info: Any) -> str:
+    """ " (expected float ≥ 0.01: radius of ...)" from a pydantic FieldInfo."""
+    ann = getattr(info.annotation, "__name__", str(info.annotation))
+    bounds = []
+    for meta in info.metadata:
+        for attr, sym in (("ge", "≥"), ("gt", ">"), ("le", "≤"), ("lt", "<")):
+            val = getattr(meta, attr, None)
+            if val is not None:
+                bounds.append(f"{sym} {val}")
+    text = f" (expected {ann}{' ' + ', '.join(bounds) if bounds else ''}"
+    return text + (f": {info.description}" if info.description else "") + ")"
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> list[Problem]:
+    """Apply ``stage.param=value`` (``filters.1.size_mm=0.3`` or
+    ``filters.voxel_grid.size_mm=0.3``) in place; values parse as YAML."""
+    problems = []
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        parts = key.strip().split(".")
+        if not sep or len(parts) < 2:
+            problems.append(
+                Problem("--set", 0, 0, key, f"expected stage.param=value, got {item!r}")
+            )
+            continue
+        target: Any = data.get(parts[0])
+        rest = parts[1:]
+        if isinstance(target, list):
+            sel = rest[0]
+            match = [s for s in target if isinstance(s, dict) and s.get("plugin") == sel]
+            if sel.isdigit() and int(sel) < len(target):
+                target = target[int(sel)]
+            elif len(match) == 1:
+                target = match[0]
+            else:
+                problems.append(
+                    Problem(
+                        "--set",
+                        0,
+                        0,
+                        key,
+                        f"no single stage {sel!r} in {parts[0]}: give its index or plugin name",
+                    )
+                )
+                continue
+            rest = rest[1:]
+        if not isinstance(target, dict) or len(rest) != 1:
+            stages = ", ".join([*SINGLE_STAGES, *LIST_STAGES])
+            problems.append(
+                Problem(
+                    "--set",
+                    0,
+                    0,
+                    key,
+                    f"no stage {parts[0]!r} in the recipe "
+                    f"to set a parameter on{suggest(parts[0], stages.split(', '))}",
+                )
+            )
+            continue
+        target[rest[0]] = yaml.safe_load(value)
+    return problems
+
+
+def _plugin_paths(data: dict[str, Any], base: Path, chk: _Checker) -> None:
+    raw = data.get("plugin_paths") or []
+    if not isinstance(raw, list):
+        chk.add(("plugin_paths",), f"expected a list of folders, got {raw!r}")
+        return
+    for i, folder in enumerate(raw):
+        try:
+            chk.registry.add_folder((base / str(folder)).resolve())
+        except PluginError as err:
+            chk.add(("plugin_paths", i), str(err))
+
+
+def load_recipe(
+    path: Path, overrides: list[str] | None = None, registry: Registry | None = None
+) -> Recipe:
+    """Read and validate a recipe; RecipeError lists every problem."""
+    path = Path(path)
+    data, marks = load_yaml(path)
+    chk = _Checker(marks, registry or get_registry())
+    if not chk.header(data):
+        raise RecipeError(chk.problems)
+    chk.problems += apply_overrides(data, list(overrides or []))
+    chk.keys(data, RECIPE_KEYS, ())
+    _plugin_paths(data, path.parent, chk)
+    units = data.get("units", "mm")
+    if units not in ("mm", "m"):
+        chk.add(("units",), f"expected 'mm' or 'm' (the scan's length unit), got {units!r}")
+    stages: dict[str, Any] = {}
+    for key, kind in SINGLE_STAGES.items():
+        if data.get(key) is not None:
+            stages[key] = chk.stage(data[key], kind, (key,))
+    for key, kind in LIST_STAGES.items():
+        raw = data.get(key) or []
+        raw = [raw] if isinstance(raw, dict | str) else raw
+        if not isinstance(raw, list):
+            chk.add((key,), f"expected a list of stages, got {raw!r}")
+            continue
+        stages[key] = tuple(s for i, r in enumerate(raw) if (s := chk.stage(r, kind, (key, i))))
+    if chk.problems:
+        raise RecipeError(chk.problems)
+    digest = hashlib.sha256(path.read_bytes() + "\n".join(overrides or []).encode()).hexdigest()
+    return Recipe(
+        name=str(data.get("name") or path.stem),
+        path=path.resolve(),
+        sha256=digest,
+        units=units,
+        description=str(data.get("description", "")),
+        overrides=tuple(overrides or []),
+        **stages,
+    )
+
+
+def _matrix_from_file(path: Path, key: str, chk: _Checker, where: KeyPath) -> np.ndarray | None:
+    if not path.is_file():
+        chk.add(where, f"calibration file {str(path)!r} not found")
+        return None
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        return check_rigid(np.asarray(data[key], dtype=float), f"{path}: {key}")
+    except (yaml.YAMLError, KeyError, TypeError, ValueError) as err:
+        chk.add(
+            where,
+            f"calibration file {str(path)!r}: expected key {key!r} holding a rigid "
+            f"4x4 matrix (mm): {err}",
+        )
+        return None
+
+
+def _robot(raw: Any, base: Path, chk: _Checker) -> RobotSpec | None:
+    if not isinstance(raw, dict) or not (raw.get("model") or raw.get("urdf")):
+        chk.add(
+            ("robot",),
+            "expected a mapping with 'model' (built-in robot model name) and/or 'urdf' (path)",
+        )
+        return None
+    chk.keys(raw, ROBOT_KEYS, ("robot",))
+    urdf = (base / raw["urdf"]).resolve() if raw.get("urdf") else None
+    if urdf is not None and not urdf.is_file():
+        chk.add(("robot", "urdf"), f"URDF file {str(urdf)!r} not found")
+    wfb = np.eye(4)
+    if raw.get("world_from_base") is not None:
+        try:
+            wfb = check_rigid(raw["world_from_base"], "world_from_base")
+        except (ValueError, TypeError) as err:
+            chk.add(("robot", "world_from_base"), str(err))
+    model = str(raw.get("model") or (urdf.stem if urdf is not None else ""))
+    return RobotSpec(model=model, urdf=urdf, world_from_base=wfb)
+
+
+def load_cell(path: Path, registry: Registry | None = None) -> Cell:
+    """Read and validate a cell file and the calibration files it names."""
+    path = Path(path)
+    data, marks = load_yaml(path)
+    chk = _Checker(marks, registry or get_registry())
+    if not chk.header(data):
+        raise RecipeError(chk.problems)
+    chk.keys(data, CELL_KEYS, ())
+    _plugin_paths(data, path.parent, chk)
+    robot = _robot(data.get("robot"), path.parent, chk)
+    post = None
+    if data.get("post") is None:
+        chk.add((), "missing key 'post' (the post-processor, e.g. `post: {plugin: fanuc_ls}`)")
+    else:
+        post = chk.stage(data["post"], "post", ("post",))
+    upload = chk.stage(data["upload"], "uploader", ("upload",)) if data.get("upload") else None
+    calib: dict[str, Any] = {}
+    raw_cal = data.get("calibration") or {}
+    if isinstance(raw_cal, dict):
+        chk.keys(raw_cal, CALIBRATION_KEYS, ("calibration",))
+        for key in CALIBRATION_KEYS:
+            if raw_cal.get(key):
+                file = (path.parent / str(raw_cal[key])).resolve()
+                mat = _matrix_from_file(file, key, chk, ("calibration", key))
+                if mat is not None:
+                    calib[key] = mat
+                    calib.setdefault("meta", {})[key] = _calibration_meta(file)
+    else:
+        chk.add(("calibration",), f"expected a mapping of calibration files, got {raw_cal!r}")
+    if chk.problems or robot is None or post is None:
+        raise RecipeError(chk.problems)
+    return Cell(
+        name=str(data.get("name") or path.stem),
+        path=path.resolve(),
+        sha256=sha256_file(path),
+        robot=robot,
+        post=post,
+        upload=upload,
+        calibration=calib,
+    )
+
+
+def _calibration_meta(file: Path) -> dict[str, Any]:
+    data = yaml.safe_load(file.read_text(encoding="utf-8")) or {}
+    return {
+        "path": str(file),
+        "sha256": sha256_file(file),
+        "rms_mm": data.get("rms_mm"),
+        "residuals_mm": data.get("residuals_mm"),
+        "date": data.get("date"),
+    }

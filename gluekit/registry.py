@@ -1,0 +1,153 @@
+"""The plugin registry: entry points of group ``gluekit.plugins`` plus local folders.
+
+Entry point names are ``kind.name`` and values ``module:attribute`` naming a
+``Plugin`` object, e.g. ``"filter.voxel_grid" = "gluekit_plugins.filters.voxel_grid:plugin"``.
+Built-ins and third-party distributions register the same way.
+
+Why names from metadata: discovery reads only the entry-point metadata and
+never imports plugin code, so ``gluekit plugins`` and recipe validation of
+plugin names stay fast and a broken third-party plugin only hurts the recipes
+that use it. The module is imported on first use (``get``), and the object is
+checked to be a ``Plugin`` of the declared kind and name.
+
+Local plugin folders (``plugin_paths:`` in a recipe or cell) hold ``*.py``
+modules each exposing ``plugin`` (or ``plugins``, a list); they are imported
+when the folder is added, since there is no metadata to read.
+
+Two plugins with one kind and name: a ``PluginError`` naming both sources.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+from dataclasses import dataclass
+from importlib.metadata import EntryPoint, entry_points
+from pathlib import Path
+
+from gluekit.errors import PluginError
+from gluekit.plugin import KINDS, Plugin
+
+GROUP = "gluekit.plugins"
+
+
+@dataclass
+class Entry:
+    """One known plugin: where it comes from and, once imported, the object."""
+
+    kind: str
+    name: str
+    source: str
+    entry_point: EntryPoint | None = None
+    plugin: Plugin | None = None
+
+
+class Registry:
+    """Plugins by (kind, name)."""
+
+    def __init__(self) -> None:
+        self._entries: dict[tuple[str, str], Entry] = {}
+        self._paths: set[Path] = set()
+
+    def _add(self, entry: Entry) -> None:
+        key = (entry.kind, entry.name)
+        old = self._entries.get(key)
+        if old is not None and old.source != entry.source:
+            raise PluginError(
+                f"two plugins named {entry.kind}.{entry.name!r}: one from {old.source}, "
+                f"one from {entry.source}; uninstall or rename one of them"
+            )
+        self._entries[key] = entry
+
+    def discover_entry_points(self, eps: list[EntryPoint] | None = None) -> None:
+        """Read the ``gluekit.plugins`` entry points (metadata only, no import)."""
+        found = list(entry_points(group=GROUP)) if eps is None else eps
+        for ep in found:
+            kind, _, name = ep.name.partition(".")
+            dist = getattr(ep, "dist", None)
+            dist_name = f"{dist.name} {dist.version}" if dist is not None else "unknown dist"
+            source = f"distribution {dist_name} (entry point {ep.name} = {ep.value})"
+            if kind not in KINDS or not name:
+                raise PluginError(
+                    f"{source}: entry point name must be 'kind.name' with kind one of {KINDS}"
+                )
+            self._add(Entry(kind, name, source, entry_point=ep))
+
+    def add_folder(self, folder: Path) -> None:
+        """Import every ``*.py`` in ``folder`` and register the plugins it declares."""
+        folder = Path(folder).resolve()
+        if folder in self._paths:
+            return
+        if not folder.is_dir():
+            raise PluginError(f"plugin folder {folder} does not exist")
+        self._paths.add(folder)
+        for path in sorted(folder.glob("*.py")):
+            mod_name = f"gluekit_local_{abs(hash(str(path)))}_{path.stem}"
+            spec = importlib.util.spec_from_file_location(mod_name, path)
+            if spec is None or spec.loader is None:
+                raise PluginError(f"cannot import local plugin module {path}")
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[mod_name] = module
+            try:
+                spec.loader.exec_module(module)
+            except Exception as err:
+                raise PluginError(f"local plugin module {path} failed to import: {err}") from err
+            declared = getattr(module, "plugins", None) or [getattr(module, "plugin", None)]
+            for plugin in declared:
+                if not isinstance(plugin, Plugin):
+                    raise PluginError(f"{path}: expected a module-level `plugin = Plugin(...)`")
+                self._add(Entry(plugin.kind, plugin.name, f"local file {path}", plugin=plugin))
+
+    def names(self, kind: str | None = None) -> list[tuple[str, str]]:
+        """Sorted (kind, name) pairs, optionally of one kind."""
+        return sorted(k for k in self._entries if kind is None or k[0] == kind)
+
+    def has(self, kind: str, name: str) -> bool:
+        """Whether a plugin of this kind and name is known (no import)."""
+        return (kind, name) in self._entries
+
+    def source(self, kind: str, name: str) -> str:
+        """Where the plugin comes from, for messages."""
+        return self._entries[(kind, name)].source
+
+    def get(self, kind: str, name: str) -> Plugin:
+        """Import (once) and return the plugin; PluginError if it is missing or broken."""
+        entry = self._entries.get((kind, name))
+        if entry is None:
+            known = ", ".join(n for _, n in self.names(kind)) or "none"
+            raise PluginError(f"no {kind} plugin named {name!r}; known: {known}")
+        if entry.plugin is None:
+            if entry.entry_point is None:
+                raise PluginError(f"plugin {kind}.{name} from {entry.source} has no entry point")
+            try:
+                obj = entry.entry_point.load()
+            except Exception as err:
+                raise PluginError(
+                    f"plugin {kind}.{name} from {entry.source} failed to import: {err}. "
+                    f"Is its package fully installed? Try `pip install -e .` or reinstall it."
+                ) from err
+            if not isinstance(obj, Plugin) or obj.kind != kind or obj.name != name:
+                raise PluginError(
+                    f"{entry.source} does not point to a Plugin(kind={kind!r}, name={name!r})"
+                )
+            entry.plugin = obj
+        return entry.plugin
+
+
+_default: Registry | None = None
+
+
+def get_registry() -> Registry:
+    """The process-wide registry, with installed entry points discovered."""
+    global _default
+    if _default is None:
+        reg = Registry()
+        reg.discover_entry_points()
+        _default = reg
+    return _default
+
+
+def get_plugin(kind: str, name: str) -> Plugin:
+    """Shortcut: ``get_registry().get(kind, name)``."""
+    return get_registry().get(kind, name)

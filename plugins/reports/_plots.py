@@ -1,0 +1,191 @@
+"""The report's plots: deviation along each seam, speed and flow, joints against limits."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from gluekit.api import CheckReport, ScanState, ToolPath
+
+from ._analysis import FloatArray, SeamDeviation
+from ._svg import Chart, Series, render
+
+_BEAD_ROLES = ("lead_in", "bead", "lead_out")
+_Q_KEYS = ("q_deg", "joints_deg", "q", "joints", "joint_deg")
+
+
+def deviation_charts(devs: list[SeamDeviation], limit_mm: float | None) -> list[str]:
+    """One chart per seam: max and RMS deviation per bin along s (mm), gaps shaded."""
+    out = []
+    for dev in devs:
+        gaps = _nan_runs(dev.bin_s_mm, dev.bin_max_mm)
+        chart = Chart(
+            title=f"{dev.seam_id}: deviation of support points from the fitted seam",
+            x_label="s along seam (mm)",
+            y_label="deviation (mm)",
+            series=[
+                Series(dev.bin_s_mm, dev.bin_max_mm, "max", "#d62728"),
+                Series(dev.bin_s_mm, dev.bin_rms_mm, "rms", "#1f77b4"),
+            ],
+            xbands=gaps,
+            hlines=[(limit_mm, f"colour scale {limit_mm} mm")] if limit_mm else [],
+        )
+        out.append(render(chart))
+    return out
+
+
+def _nan_runs(x: FloatArray, y: FloatArray) -> list[tuple[float, float]]:
+    """x-intervals where y is NaN (no support points: bridged gaps)."""
+    bad = ~np.isfinite(y)
+    if not bad.any() or len(x) < 2:
+        return []
+    half = 0.5 * (x[1] - x[0])
+    runs, start = [], None
+    for i, b in enumerate([*bad, False]):
+        if b and start is None:
+            start = i
+        elif not b and start is not None:
+            runs.append((float(x[start] - half), float(x[i - 1] + half)))
+            start = None
+    return runs
+
+
+def process_charts(paths: list[ToolPath]) -> list[str]:
+    """Per seam: programmed speed (mm/s) and flow (ml/s) along s, gun events marked."""
+    out = []
+    for path in paths:
+        sel = np.isin(np.asarray(path.roles), _BEAD_ROLES)
+        if sel.sum() < 2:
+            sel = np.ones(len(path.roles), dtype=bool)
+        s = path.s_mm[sel]
+        events = [(ev.s_mm, "gun on" if ev.on else "gun off") for ev in path.gun_events]
+        if path.speed_mm_s is not None:
+            out.append(
+                render(
+                    Chart(
+                        f"{path.seam_id}: TCP speed",
+                        "s along seam (mm)",
+                        "speed (mm/s)",
+                        [Series(s, path.speed_mm_s[sel], "speed")],
+                        vlines=events,
+                    )
+                )
+            )
+        if path.flow_ml_s is not None:
+            out.append(
+                render(
+                    Chart(
+                        f"{path.seam_id}: sealant flow",
+                        "s along seam (mm)",
+                        "flow (ml/s)",
+                        [Series(s, path.flow_ml_s[sel], "flow", "#2ca02c")],
+                        vlines=events,
+                    )
+                )
+            )
+    return out
+
+
+@dataclass
+class JointSeries:
+    """Joint trajectory of one seam: q_deg (M, J), x (M,) (s_mm or pose index)."""
+
+    label: str
+    q_deg: FloatArray
+    x: FloatArray
+    x_label: str
+    names: list[str]
+
+
+def _as_2d(v: Any) -> FloatArray | None:
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return a if a.ndim == 2 and a.shape[0] >= 1 and 1 <= a.shape[1] <= 12 else None
+
+
+def _limits(v: Any) -> FloatArray | None:
+    """(J, 2) lower/upper limits (deg) from an array or a {lower, upper}/{min, max} mapping."""
+    if isinstance(v, dict):
+        lo = v.get("lower", v.get("min", v.get("lower_deg")))
+        hi = v.get("upper", v.get("max", v.get("upper_deg")))
+        if lo is not None and hi is not None:
+            return _as_2d(np.stack([np.ravel(lo), np.ravel(hi)], axis=1))
+        rows = [np.ravel(x) for x in v.values() if np.size(x) == 2]
+        return _as_2d(rows) if rows and len(rows) == len(v) else None
+    a = _as_2d(v)
+    if a is not None and a.shape[1] == 2 and a.shape[0] > 2:
+        return a
+    if a is not None and a.shape[0] == 2:
+        return a.T
+    return None
+
+
+def joint_series(check: CheckReport) -> tuple[list[JointSeries], FloatArray | None]:
+    """Trajectories and limits found in ``check.series`` (tolerant of its layout).
+
+    Reads any 2-D (M, J) array as a trajectory (keyed by seam, directly or one
+    level down, e.g. ``{"s00-left": {"q_deg": ..., "s_mm": ...}}`` or
+    ``{"joints_deg": {"s00-left": ...}}``) and keys containing "limit" as limits.
+    """
+    limits, found = None, []
+
+    def visit(key: str, value: Any, depth: int) -> None:
+        nonlocal limits
+        if "limit" in key.lower():
+            limits = _limits(value) if limits is None else limits
+            return
+        if isinstance(value, dict) and depth < 2:
+            s = value.get("s_mm")
+            names = value.get("joint_names") or value.get("names")
+            for k, v in value.items():
+                if k in ("s_mm", "joint_names", "names"):
+                    continue
+                q = _as_2d(v) if not isinstance(v, dict) else None
+                if q is not None and "limit" not in str(k).lower():
+                    _add(key if k in _Q_KEYS else str(k), q, s, names)
+                else:
+                    visit(str(k), v, depth + 1)
+            return
+        q = _as_2d(value)
+        if q is not None:
+            _add(key, q, None, None)
+
+    def _add(label: str, q: FloatArray, s: Any, names: Any) -> None:
+        x = np.asarray(s, dtype=float) if s is not None and np.size(s) == len(q) else None
+        x_label = "s along seam (mm)" if x is not None else "pose index"
+        x = x if x is not None else np.arange(len(q), dtype=float)
+        names = [str(n) for n in names] if names is not None else []
+        found.append(JointSeries(label, q, x, x_label, names))
+
+    for key, value in (check.series or {}).items():
+        visit(str(key), value, 0)
+    found = [f for f in found if limits is None or f.q_deg.shape[1] == limits.shape[0]]
+    return found, limits
+
+
+def joint_charts(state: ScanState) -> list[str]:
+    """Per seam and joint, positions (deg) against the joint limits, from check series."""
+    out = []
+    for check in state.checks:
+        traj, limits = joint_series(check)
+        for tr in traj:
+            for j in range(tr.q_deg.shape[1]):
+                name = tr.names[j] if j < len(tr.names) else f"J{j + 1}"
+                hl = []
+                if limits is not None:
+                    hl = [(float(limits[j, 0]), "lower limit"), (float(limits[j, 1]), "upper limit")]
+                chart = Chart(
+                    f"{tr.label}: {name}",
+                    tr.x_label,
+                    "deg",
+                    [Series(tr.x, tr.q_deg[:, j], name)],
+                    hlines=hl,
+                    width=300,
+                    height=160,
+                )
+                out.append(render(chart))
+    return out

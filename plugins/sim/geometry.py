@@ -1,0 +1,224 @@
+"""Panel geometry: skin and stringers as a triangle mesh, plus the true corners.
+
+Everything here is in the *panel frame* (mm): x along the stringers
+(``-L/2 .. L/2``), y across, z out of the skin; origin at the skin centre.
+
+The panel is built flat and then mapped: a flat point (x, y, z) becomes
+``S(x, y + d(x, y)) + z n(x, y + d)``, where ``S`` is the skin surface (height
+field of curvature, sag and twist), ``n`` its unit normal and ``d`` the lateral
+bow displacement. Inside each stringer's footprint ``d`` equals that
+stringer's bow, so each cross-section is moved rigidly and stays perpendicular
+to the skin; between stringers ``d`` is interpolated (it only slides the skin
+within itself). Skin and stringer vertices along each foot edge are computed
+from the same flat coordinates, so the sealed corners are exact mesh vertices.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gluekit_plugins.sim.profiles import Outline, make_outline
+from gluekit_plugins.sim.spec import PanelSpec, StringerSpec
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int32]
+
+
+@dataclass(frozen=True)
+class Corner:
+    """A true corner line in the panel frame.
+
+    points : (M, 3) float64, mm, panel frame, ordered along +x.
+    kind : ``web``/``step`` for seams, ``internal`` for stringer-internal corners.
+    """
+
+    id: str
+    stringer: str
+    side: str
+    kind: str
+    wall_height_mm: float
+    points: FloatArray
+
+
+@dataclass(frozen=True)
+class PanelMesh:
+    """Triangle mesh of the panel (panel frame) and its true corners.
+
+    vertices : (V, 3) float64, mm. triangles : (T, 3) int32, outward (air-side) winding.
+    """
+
+    vertices: FloatArray
+    triangles: IntArray
+    seams: tuple[Corner, ...]
+    internal: tuple[Corner, ...]
+
+
+class PanelShape:
+    """The skin surface map of one spec: ``S(x, y)``, normals and bow displacement."""
+
+    def __init__(self, spec: PanelSpec) -> None:
+        self.spec = spec
+        skin = spec.skin
+        self.length = skin.length_mm
+        self.centres = stringer_centres(spec)
+        self.outlines = tuple(_outline_of(s) for s in spec.stringers)
+        self.y_lo = float(np.min(self.centres) - skin.margin_mm)
+        self.y_hi = float(np.max(self.centres) + skin.margin_mm)
+        self.width = self.y_hi - self.y_lo
+        if skin.shape != "flat" and max(abs(self.y_lo), abs(self.y_hi)) >= skin.hoop_radius_mm:
+            raise ValueError("panel wider than its hoop diameter: lower margin or pitch")
+        self._bow_knots = self._bow_layout()
+
+    def height(self, x: FloatArray, y: FloatArray) -> FloatArray:
+        """Skin height field h(x, y), mm (curvature + sag + twist)."""
+        skin = self.spec.skin
+        h = np.zeros(np.broadcast(x, y).shape)
+        if skin.shape in ("cylinder", "double"):
+            r = skin.hoop_radius_mm
+            h = h + np.sqrt(r * r - y * y) - r
+        if skin.shape == "double":
+            r = skin.axial_radius_mm
+            h = h + np.sqrt(r * r - x * x) - r
+        h = h - skin.sag_mm * np.cos(np.pi * x / self.length) * np.cos(np.pi * y / self.width)
+        return h + skin.twist_rad * x * y / self.length
+
+    def surface(self, x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Skin points and unit normals at (x, y); both (..., 3), panel frame."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        eps = 1e-3
+        hx = (self.height(x + eps, y) - self.height(x - eps, y)) / (2 * eps)
+        hy = (self.height(x, y + eps) - self.height(x, y - eps)) / (2 * eps)
+        pts = np.stack(np.broadcast_arrays(x, y, self.height(x, y)), axis=-1)
+        nrm = np.stack(np.broadcast_arrays(-hx, -hy, np.ones_like(hx)), axis=-1)
+        return pts, nrm / np.linalg.norm(nrm, axis=-1, keepdims=True)
+
+    def frame_at(self, x: FloatArray, y: float) -> tuple[FloatArray, ...]:
+        """Nominal skin frame along the line y = const: points, x tangent, y tangent, normal.
+
+        Each (M, 3); the tangents are unit and orthogonal to the normal.
+        """
+        yy = np.full_like(x, y)
+        pts, nrm = self.surface(x, yy)
+        tx = self.surface(x + 1e-3, yy)[0] - self.surface(x - 1e-3, yy)[0]
+        tx -= nrm * np.sum(tx * nrm, axis=1, keepdims=True)
+        tx /= np.linalg.norm(tx, axis=1, keepdims=True)
+        ty = np.cross(nrm, tx)
+        return pts, tx, ty, nrm
+
+    def _bow_layout(self) -> list[tuple[float, float, int]]:
+        spans = []
+        for c, o in zip(self.centres, self.outlines, strict=True):
+            spans.append((c + o.vw[:, 0].min() - 2.0, c + o.vw[:, 0].max() + 2.0))
+        order = np.argsort(self.centres)
+        knots: list[tuple[float, float, int]] = []
+        for k in order:
+            lo, hi = spans[k]
+            if knots and lo <= knots[-1][0]:
+                raise ValueError(f"stringer s{k:02d} overlaps its neighbour: increase the pitch")
+            knots += [(lo, 0.0, int(k)), (hi, 0.0, int(k))]
+        return knots
+
+    def bow(self, x: FloatArray, y: FloatArray) -> FloatArray:
+        """Lateral displacement d(x, y) (mm): each stringer's bow, interpolated between."""
+        ky = np.array([k[0] for k in self._bow_knots])
+        shape = np.broadcast(x, y).shape
+        xb = np.broadcast_to(x, shape).ravel()
+        yb = np.broadcast_to(y, shape).ravel()
+        amp = np.array([self.spec.stringers[k[2]].bow_mm for k in self._bow_knots])
+        vals = amp[None, :] * np.cos(np.pi * xb / self.length)[:, None]
+        idx = np.clip(np.searchsorted(ky, yb) - 1, 0, len(ky) - 2)
+        t = np.clip((yb - ky[idx]) / (ky[idx + 1] - ky[idx]), 0.0, 1.0)
+        rows = np.arange(len(xb))
+        out = vals[rows, idx] * (1 - t) + vals[rows, idx + 1] * t
+        return out.reshape(shape)
+
+    def map(self, flat: FloatArray) -> FloatArray:
+        """Map flat panel points (..., 3) to the bent panel (..., 3), mm."""
+        x, y, z = flat[..., 0], flat[..., 1], flat[..., 2]
+        yb = y + self.bow(x, y)
+        pts, nrm = self.surface(x, yb)
+        return pts + z[..., None] * nrm
+
+
+def stringer_centres(spec: PanelSpec) -> FloatArray:
+    """(N,) centre-line y of each stringer, mm: given offsets or evenly by pitch."""
+    n = len(spec.stringers)
+    even = (np.arange(n) - (n - 1) / 2.0) * spec.stringer_pitch_mm
+    return np.array(
+        [even[i] if s.offset_mm is None else s.offset_mm for i, s in enumerate(spec.stringers)]
+    )
+
+
+def _outline_of(s: StringerSpec) -> Outline:
+    return make_outline(
+        s.profile,
+        s.thickness_mm,
+        s.web_height_mm,
+        s.foot_width_mm,
+        s.top_flange_mm,
+        s.heel_mm,
+        s.crown_width_mm,
+        s.wall_angle_deg,
+        s.mirror,
+    )
+
+
+def _grid_triangles(nx: int, nk: int, offset: int) -> IntArray:
+    """Triangles of an (nx, nk) vertex grid (index j * nk + k), winding (j,k),(j,k+1),(j+1,k)."""
+    j, k = np.meshgrid(np.arange(nx - 1), np.arange(nk - 1), indexing="ij")
+    a = (j * nk + k).ravel() + offset
+    b, c, d = a + 1, a + nk, a + nk + 1
+    return np.concatenate([np.stack([a, b, c], 1), np.stack([c, b, d], 1)]).astype(np.int32)
+
+
+def build_panel(spec: PanelSpec) -> tuple[PanelShape, PanelMesh]:
+    """Build the bent panel mesh and its true corners, in the panel frame."""
+    shape = PanelShape(spec)
+    n_x = int(np.ceil(spec.skin.length_mm / spec.skin.mesh_step_mm)) + 1
+    xs = np.linspace(-shape.length / 2, shape.length / 2, n_x)
+    breaks = np.concatenate(
+        [c + o.vw[[0, -1], 0] for c, o in zip(shape.centres, shape.outlines, strict=True)]
+    )
+    ys = np.arange(shape.y_lo, shape.y_hi, spec.skin.skin_step_mm)
+    ys = ys[np.min(np.abs(ys[:, None] - breaks[None, :]), axis=1) > 0.3]
+    ys = np.unique(np.concatenate([ys, breaks, [shape.y_hi]]))
+    flat = np.stack(np.broadcast_arrays(xs[:, None], ys[None, :], 0.0), axis=-1)
+    # skin grid winding (j,k),(j,k+1),(j+1,k) with k along +y gives -z: flip it
+    verts = [shape.map(flat).reshape(-1, 3)]
+    tris = [_grid_triangles(n_x, len(ys), 0)[:, [0, 2, 1]]]
+    count = verts[0].shape[0]
+    seams: list[Corner] = []
+    internal: list[Corner] = []
+    for i, (c, o) in enumerate(zip(shape.centres, shape.outlines, strict=True)):
+        prof = np.stack(np.broadcast_arrays(xs[:, None], c + o.vw[None, :, 0], o.vw[None, :, 1]), -1)
+        pts = shape.map(prof)
+        verts.append(pts.reshape(-1, 3))
+        tris.append(_grid_triangles(n_x, o.vw.shape[0], count))
+        count += pts.shape[0] * pts.shape[1]
+        seams += _seams_of(i, o, pts)
+        internal += _internal_of(i, o, pts)
+    mesh = PanelMesh(np.concatenate(verts), np.concatenate(tris), tuple(seams), tuple(internal))
+    return shape, mesh
+
+
+def _seams_of(i: int, o: Outline, pts: FloatArray) -> list[Corner]:
+    out = []
+    for side, col in (("right", -1), ("left", 0)):
+        height, kind = o.end_wall(side)
+        sid = f"s{i:02d}"
+        out.append(Corner(f"{sid}-{side}-{kind}", sid, side, kind, height, pts[:, col].copy()))
+    return out
+
+
+def _internal_of(i: int, o: Outline, pts: FloatArray) -> list[Corner]:
+    out = []
+    for k in np.flatnonzero(o.concave()):
+        label = o.labels[k] or f"corner{k}"
+        sid = f"s{i:02d}"
+        height = float(o.vw[k, 1])
+        out.append(Corner(f"{sid}-{label}", sid, "", "internal", height, pts[:, k].copy()))
+    return out

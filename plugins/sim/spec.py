@@ -1,0 +1,164 @@
+"""Panel specification: the YAML a simulated panel is described by.
+
+A folder of such files is a family of test panels. All lengths mm, angles as
+their suffix says, extra keys forbidden.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+
+ProfileName = Literal["z", "l", "t", "j", "hat"]
+OutputFormat = Literal["ply", "bag1", "bag2", "e57"]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SkinSpec(_Model):
+    """The skin: shape, size and deformation, in the panel frame (x along stringers)."""
+
+    shape: Literal["flat", "cylinder", "double"] = Field(
+        "flat", description="flat; cylinder (hoop curvature across the stringers); double."
+    )
+    length_mm: float = Field(600.0, gt=20, le=5000, description="Panel length along x.")
+    margin_mm: float = Field(60.0, ge=10, le=1000, description="Skin beyond the outer stringers.")
+    hoop_radius_mm: float = Field(2000.0, ge=500, le=20000, description="Radius across y.")
+    axial_radius_mm: float = Field(
+        8000.0, ge=1000, le=100000, description="Radius along x (shape double only)."
+    )
+    sag_mm: float = Field(0.0, ge=-50, le=50, description="Downward sag at the panel centre.")
+    twist_rad: float = Field(
+        0.0, ge=-0.2, le=0.2, description="Rotation about x of the x-end relative to the other."
+    )
+    mesh_step_mm: float = Field(
+        0.9, gt=0.05, le=1.0, description="Mesh (and truth) spacing along the stringers."
+    )
+    skin_step_mm: float = Field(2.0, gt=0.1, le=10, description="Skin mesh spacing across.")
+
+
+class StringerSpec(_Model):
+    """One stringer: its profile, dimensions and placement."""
+
+    profile: ProfileName = Field("z", description="Cross-section: z, l, t, j or hat.")
+    offset_mm: float | None = Field(
+        None, description="Centre-line y in the panel frame; None = evenly spaced by pitch."
+    )
+    thickness_mm: float = Field(2.0, ge=0.5, le=6, description="Flange and web thickness.")
+    web_height_mm: float = Field(28.0, ge=5, le=80, description="Overall height above skin.")
+    foot_width_mm: float = Field(
+        22.0, ge=0, le=60, description="Foot flange outstand from the web face (hat: wall)."
+    )
+    top_flange_mm: float = Field(15.0, ge=0, le=60, description="Top flange outstand (z, j).")
+    heel_mm: float = Field(
+        4.0, ge=0, le=30, description="Z/L: flange under the web's other face; 0 = web on skin."
+    )
+    crown_width_mm: float = Field(22.0, ge=4, le=100, description="Hat: outer crown width.")
+    wall_angle_deg: float = Field(80.0, ge=45, le=90, description="Hat: wall to skin angle.")
+    bow_mm: float = Field(0.0, ge=-30, le=30, description="Lateral bow (+y) at mid-length.")
+    mirror: bool = Field(False, description="Swap the profile's left and right.")
+
+
+class ScannerSpec(_Model):
+    """A line-laser scanner (T-Scan-like) moved along each stringer."""
+
+    stripe_width_mm: float = Field(100.0, gt=5, le=300, description="Stripe width at standoff.")
+    line_pitch_mm: float = Field(0.75, gt=0.05, le=10, description="Distance between lines.")
+    point_pitch_mm: float = Field(0.25, gt=0.02, le=5, description="Point spacing in a line.")
+    standoff_mm: float = Field(150.0, ge=30, le=1000, description="Scanner to stringer base.")
+    depth_mm: float = Field(50.0, gt=1, le=500, description="Half depth of field (±).")
+    tilts_deg: tuple[float, ...] = Field(
+        (-30.0, 30.0), min_length=1, description="One pass per tilt about the stringer axis."
+    )
+    aim_height_mm: float = Field(10.0, ge=0, le=100, description="Aim point above the skin.")
+    max_incidence_deg: float = Field(
+        82.0, gt=30, lt=90, description="Rays beyond this incidence angle return nothing."
+    )
+    range_sigma_mm: float = Field(0.025, ge=0, le=2, description="Range noise along the ray.")
+    outlier_fraction: float = Field(5e-4, ge=0, le=0.1, description="Points with gross error.")
+    outlier_range_mm: float = Field(3.0, ge=0, le=50, description="Max gross range error.")
+    stray_points: int = Field(20, ge=0, le=100000, description="Points in the air per pass.")
+    gaps_per_pass: float = Field(1.0, ge=0, le=50, description="Mean dropped stretches per pass.")
+    gap_length_mm: tuple[float, float] = Field(
+        (4.0, 15.0), description="Length range of a dropped stretch of lines."
+    )
+    normals: bool = Field(False, description="Attach the true surface normals to the points.")
+
+
+class OutputSpec(_Model):
+    """What the CLI writes."""
+
+    formats: tuple[OutputFormat, ...] = Field(("ply",), description="ply, bag1, bag2, e57.")
+    ply_dtype: Literal["float32", "float64"] = Field("float32", description="PLY coordinates.")
+    lines_per_message: int = Field(
+        0, ge=0, description="Bag: lines per PointCloud2 message; 0 = one message per pass."
+    )
+
+
+class TrackerSpec(_Model):
+    """Where the (random) tracker frame is relative to the panel."""
+
+    max_offset_mm: float = Field(3000.0, ge=0, le=20000, description="Random translation bound.")
+    random_rotation: bool = Field(True, description="Random orientation of the tracker frame.")
+
+
+class PanelSpec(_Model):
+    """A simulated panel: skin, stringers, scanner, noise, seed and outputs."""
+
+    gluekit: int = Field(1, description="Spec format version.")
+    name: str = Field("panel", pattern=r"^[A-Za-z0-9_.-]+$", description="Output file stem.")
+    skin: SkinSpec = SkinSpec()
+    stringers: tuple[StringerSpec, ...] = Field(
+        (StringerSpec(),), min_length=1, description="The stringers, right (-y) to left."
+    )
+    stringer_pitch_mm: float = Field(150.0, ge=30, le=1000, description="Default spacing.")
+    scanner: ScannerSpec = ScannerSpec()
+    tracker: TrackerSpec = TrackerSpec()
+    outputs: OutputSpec = OutputSpec()
+    seed: int = Field(0, ge=0, description="Seed of every random draw.")
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> PanelSpec:
+        """Read and validate a spec file (pydantic's ValidationError on bad content)."""
+        with open(path, encoding="utf-8") as fh:
+            data = yaml.safe_load(fh) or {}
+        return cls.model_validate(data)
+
+    def to_yaml(self) -> str:
+        """The spec as YAML text (every field, defaults included)."""
+        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
+
+    @classmethod
+    def example(
+        cls,
+        profile: str = "z",
+        skin: str = "flat",
+        stringers: int = 3,
+        length_mm: float = 600.0,
+        seed: int = 0,
+        **overrides: Any,
+    ) -> PanelSpec:
+        """A quick ready-made spec: ``stringers`` of ``profile`` on a ``skin`` panel.
+
+        Mild realism is on: a little bow per stringer, sag and twist.
+        ``overrides`` replace top-level fields (e.g. ``scanner=ScannerSpec(...)``).
+        """
+        bows = (1.5, -1.0, 0.8, -2.0, 1.2)
+        strs = tuple(
+            StringerSpec(profile=profile, bow_mm=bows[i % len(bows)])  # type: ignore[arg-type]
+            for i in range(stringers)
+        )
+        skin_spec = SkinSpec(shape=skin, length_mm=length_mm, sag_mm=1.0, twist_rad=0.002)  # type: ignore[arg-type]
+        fields: dict[str, Any] = {
+            "name": f"{profile}-{skin}-{stringers}x{int(length_mm)}",
+            "skin": skin_spec,
+            "stringers": strs,
+            "seed": seed,
+        }
+        fields.update(overrides)
+        return cls(**fields)
