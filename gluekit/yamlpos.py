@@ -16,6 +16,7 @@ import yaml
 from gluekit.errors import Problem, RecipeError
 
 KeyPath = tuple[str | int, ...]
+_PLAIN_TAGS = ("tag:yaml.org,2002:map", "tag:yaml.org,2002:seq")
 
 
 class Marks:
@@ -51,6 +52,10 @@ def format_path(path: KeyPath) -> str:
 
 def _construct(loader: yaml.SafeLoader, node: yaml.Node, path: KeyPath, marks: Marks) -> Any:
     marks.set(path, node)
+    if isinstance(node, yaml.MappingNode | yaml.SequenceNode) and node.tag not in _PLAIN_TAGS:
+        line, col = node.start_mark.line + 1, node.start_mark.column + 1
+        raise RecipeError([Problem(marks.file, line, col, format_path(path),
+                                   f"YAML syntax: tag {node.tag!r} is not allowed")])
     if isinstance(node, yaml.MappingNode):
         out: dict[Any, Any] = {}
         for key_node, val_node in node.value:

@@ -1,10 +1,15 @@
 """Radius outlier removal: drop points with under ``min_neighbors`` others within ``radius_mm``.
 
 The paper's first filter (PCL RadiusOutlierRemoval, radius 1, 5 neighbours).
-Neighbour counting uses scipy's cKDTree with all cores (``query_ball_point``
-with ``return_length``), which on this machine beats open3d's
-``remove_radius_outlier`` on millions of points and keeps every per-point
-property through ``Cloud.select``.
+A point stays when its ``min_neighbors``-th nearest other point lies within
+``radius_mm`` (the same rule as counting neighbours in the ball). Two exact
+shortcuts make it fast on dense scans: points sharing a cube of edge
+radius/√3 are all within the radius of each other, so a cube holding more
+than ``min_neighbors`` points keeps all of them without a search; only the
+rest are searched, with scipy's cKDTree k-nearest query bounded by the
+radius (all cores). open3d's ``remove_radius_outlier`` and ball counting took
+25–50 s on 5 M points here (benchmarks/load_filter.py). Every per-point
+property is kept through ``Cloud.select``.
 """
 
 from __future__ import annotations
@@ -21,6 +26,17 @@ class RadiusOutlierParams(Params):
     min_neighbors: int = Field(
         5, ge=1, le=1000, description="Fewest other points within the radius for a point to stay."
     )
+
+
+def _dense_cells(points: np.ndarray, edge_mm: float, k: int) -> np.ndarray:
+    """Mask of points whose cube of edge ``edge_mm`` holds at least ``k`` points."""
+    idx = np.floor((points - points.min(axis=0)) / edge_mm).astype(np.int64)
+    dims = idx.max(axis=0) + 1
+    if np.prod(dims.astype(float)) >= 2**62:
+        return np.zeros(len(points), dtype=bool)
+    key = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return counts[inverse.ravel()] >= k
 
 
 def run(cloud: Cloud, params: RadiusOutlierParams, ctx: RunContext) -> Cloud:

@@ -1,7 +1,13 @@
 """Voxel grid downsampling: one point per occupied voxel, the centroid of its points.
 
-Uses open3d's ``voxel_down_sample`` (normals and colours are averaged too;
-other per-point properties are dropped, as they have no meaningful average).
+The grid starts half a voxel below the cloud's minimum corner (open3d's
+``voxel_down_sample`` convention, so results match it). Normals and colours
+are averaged too (normals renormalised); other per-point properties are
+dropped, as they have no meaningful average.
+
+Why not open3d's ``voxel_down_sample``: on this 2-core machine it took 12 s
+for 5 M points, the sort-based numpy grouping below about 1 s
+(benchmarks/load_filter.py), with identical centroids.
 """
 
 from __future__ import annotations
@@ -16,21 +22,35 @@ class VoxelGridParams(Params):
     size_mm: float = Field(0.2, gt=0, le=100, description="Voxel edge length, mm.")
 
 
+def voxel_groups(points: np.ndarray, size_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Group points by voxel: (inverse index (N,) into voxels, points per voxel (V,))."""
+    origin = points.min(axis=0) - 0.5 * size_mm
+    idx = np.floor((points - origin) / size_mm).astype(np.int64)
+    dims = idx.max(axis=0) + 1
+    if np.prod(dims.astype(float)) < 2**62:
+        key = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
+        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    else:
+        _, inverse, counts = np.unique(idx, axis=0, return_inverse=True, return_counts=True)
+    return inverse.ravel(), counts
+
+
+def _mean(values: np.ndarray, inverse: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    sums = np.stack([np.bincount(inverse, values[:, k], len(counts)) for k in range(3)], 1)
+    return sums / counts[:, None]
+
+
 def run(cloud: Cloud, params: VoxelGridParams, ctx: RunContext) -> Cloud:
     """Return one centroid per occupied voxel."""
-    import open3d as o3d
-
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud.points.copy()))
+    inverse, counts = voxel_groups(cloud.points, params.size_mm)
+    normals = colors = None
     if cloud.normals is not None:
-        pcd.normals = o3d.utility.Vector3dVector(cloud.normals.copy())
+        normals = _mean(cloud.normals, inverse, counts)
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     if cloud.colors is not None:
-        pcd.colors = o3d.utility.Vector3dVector(np.clip(cloud.colors, 0.0, 1.0))
-    down = pcd.voxel_down_sample(params.size_mm)
-    normals = np.asarray(down.normals) if cloud.normals is not None else None
-    if normals is not None:
-        normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    colors = np.asarray(down.colors) if cloud.colors is not None else None
-    out = Cloud(np.asarray(down.points), frame=cloud.frame, normals=normals, colors=colors)
+        colors = _mean(cloud.colors, inverse, counts)
+    out = Cloud(_mean(cloud.points, inverse, counts), frame=cloud.frame, normals=normals,
+                colors=colors)
     ctx.info(f"{len(cloud)} → {len(out)} points at {params.size_mm} mm voxels")
     return out
 

@@ -1,0 +1,45 @@
+"""The CLI's documented exit codes and messages."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from gluekit.cli import main
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_check_reports_both_problems_exit_2(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("gluekit: 1\nfilters:\n  - {plugin: radius_outlire}\n"
+                   "  - {plugin: voxel_grid, size_mm: big}\n")
+    assert main(["check", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2
+    assert f"{bad}:3:" in err[0] and "did you mean `radius_outlier`?" in err[0]
+    assert f"{bad}:4:" in err[1] and "size_mm" in err[1]
+
+
+def test_plugins_lists_parameters(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["plugins", "voxel_grid"]) == 0
+    out = capsys.readouterr().out
+    assert "filter.voxel_grid" in out and "size_mm" in out and "mm" in out
+
+
+def test_every_recipe_and_cell_in_the_repo_validates() -> None:
+    recipes = sorted((REPO / "recipes").glob("*.yaml"))
+    cells = sorted((REPO / "recipes" / "cells").glob("*.yaml"))
+    for cell in cells or [None]:
+        args = ["check", *map(str, recipes)] + (["--cell", str(cell)] if cell else [])
+        if recipes:
+            assert main(args) == 0, args
+
+
+def test_run_exit_codes(tmp_path: Path, sample_ply: Path) -> None:
+    recipe = tmp_path / "r.yaml"
+    recipe.write_text("gluekit: 1\nfilters: [{plugin: voxel_grid, size_mm: 0.5}]\n")
+    assert main(["run", str(sample_ply), "--recipe", str(recipe), "-o", str(tmp_path)]) == 1
+    assert main(["run", str(sample_ply), "--recipe", str(tmp_path / "none.yaml")]) == 2

@@ -1,0 +1,25 @@
+"""Every plugins/ subfolder is a listed package; built-ins import as gluekit_plugins."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_plugin_subpackages_are_listed() -> None:
+    conf = tomllib.loads((REPO / "pyproject.toml").read_text())
+    listed = set(conf["tool"]["setuptools"]["packages"])
+    found = {"gluekit_plugins." + ".".join(p.parent.relative_to(REPO / "plugins").parts)
+             for p in (REPO / "plugins").rglob("__init__.py")}
+    found = {f.rstrip(".") for f in found}
+    assert found <= listed, f"add to pyproject packages: {sorted(found - listed)}"
+
+
+def test_no_bare_plugins_module() -> None:
+    import importlib.util
+
+    assert importlib.util.find_spec("gluekit_plugins") is not None
+    spec = importlib.util.find_spec("plugins")
+    assert spec is None or "site-packages" not in str(spec.origin)
