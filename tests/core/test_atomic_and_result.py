@@ -44,11 +44,15 @@ def test_exception_mid_write_cleans_temp(tmp_path: Path) -> None:
     from gluekit.atomic import open_atomic
 
     target = tmp_path / "x.json"
-    with pytest.raises(RuntimeError), open_atomic(target) as fh:
-        fh.write("{")
-        raise RuntimeError("disk full")
+    def write_then_fail() -> None:
+        with open_atomic(target) as fh:
+            fh.write("{")
+            raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        write_then_fail()
     assert not target.exists()
-    assert os.listdir(tmp_path) == []
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_run_writes_valid_result(tmp_path: Path, sample_ply: Path) -> None:

@@ -63,5 +63,5 @@ def test_entry_point_metadata_is_read_without_import() -> None:
 
 def test_bad_entry_point_name_is_rejected() -> None:
     ep = EntryPoint(name="wrongkind.x", value="m:plugin", group="gluekit.plugins")
-    with pytest.raises(PluginError, match="kind.name"):
+    with pytest.raises(PluginError, match=r"kind\.name"):
         Registry().discover_entry_points([ep])
