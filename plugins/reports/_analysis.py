@@ -83,19 +83,23 @@ def skin_heights(
     """
     if len(points) < 10:
         return np.zeros(len(points)), np.array([0.0, 0.0, 1.0])
-    centre = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points[:: max(1, len(points) // 20000)] - centre, full_matrices=False)
-    local = (points - centre) @ vt.T
-    basis = _quadric_basis(local[:, :2] / max(np.abs(local[:, :2]).max(), 1.0))
-    inlier = np.ones(len(points), dtype=bool)
-    resid = local[:, 2]
+    sub = points[:: max(1, len(points) // 20000)]  # the fit needs few points
+    centre = sub.mean(axis=0)
+    _, _, vt = np.linalg.svd(sub - centre, full_matrices=False)
+    local_sub = (sub - centre) @ vt.T
+    scale = max(float(np.abs(local_sub[:, :2]).max()), 1.0)
+    basis = _quadric_basis(local_sub[:, :2] / scale)
+    inlier = np.ones(len(sub), dtype=bool)
+    coef = np.zeros(6)
     for _ in range(5):
-        coef, *_ = np.linalg.lstsq(basis[inlier], local[inlier, 2], rcond=None)
-        resid = local[:, 2] - basis @ coef
-        band = max(0.5, 3.0 * float(np.median(np.abs(resid[inlier]))))
-        inlier = np.abs(resid) < band
-        if inlier.sum() < 10:
+        coef, *_ = np.linalg.lstsq(basis[inlier], local_sub[inlier, 2], rcond=None)
+        r_sub = local_sub[:, 2] - basis @ coef
+        band = max(0.5, 3.0 * float(np.median(np.abs(r_sub[inlier]))))
+        if (np.abs(r_sub) < band).sum() < 10:
             break
+        inlier = np.abs(r_sub) < band
+    local = (points - centre) @ vt.T
+    resid = local[:, 2] - _quadric_basis(local[:, :2] / scale) @ coef
     if air_hint is not None and np.all(np.isfinite(air_hint)) and np.linalg.norm(air_hint) > 0:
         sign = 1.0 if float(np.dot(vt[2], air_hint)) >= 0 else -1.0
     else:

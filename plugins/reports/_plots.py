@@ -132,6 +132,8 @@ def joint_series(check: CheckReport) -> tuple[list[JointSeries], FloatArray | No
     ``{"joints_deg": {"s00-left": ...}}``) and keys containing "limit" as limits.
     """
     limits, found = None, []
+    series = check.series or {}
+    root_names = series.get("joint_names") if isinstance(series, dict) else None
 
     def visit(key: str, value: Any, depth: int) -> None:
         nonlocal limits
@@ -140,7 +142,7 @@ def joint_series(check: CheckReport) -> tuple[list[JointSeries], FloatArray | No
             return
         if isinstance(value, dict) and depth < 2:
             s = value.get("s_mm")
-            names = value.get("joint_names") or value.get("names")
+            names = value.get("joint_names") or value.get("names") or root_names
             for k, v in value.items():
                 if k in ("s_mm", "joint_names", "names"):
                     continue
@@ -152,7 +154,7 @@ def joint_series(check: CheckReport) -> tuple[list[JointSeries], FloatArray | No
             return
         q = _as_2d(value)
         if q is not None:
-            _add(key, q, None, None)
+            _add(key, q, None, root_names)
 
     def _add(label: str, q: FloatArray, s: Any, names: Any) -> None:
         x = np.asarray(s, dtype=float) if s is not None and np.size(s) == len(q) else None
@@ -161,8 +163,9 @@ def joint_series(check: CheckReport) -> tuple[list[JointSeries], FloatArray | No
         names = [str(n) for n in names] if names is not None else []
         found.append(JointSeries(label, q, x, x_label, names))
 
-    for key, value in (check.series or {}).items():
-        visit(str(key), value, 0)
+    for key, value in series.items():
+        if key not in ("joint_names", "names"):
+            visit(str(key), value, 0)
     found = [f for f in found if limits is None or f.q_deg.shape[1] == limits.shape[0]]
     return found, limits
 
@@ -173,17 +176,27 @@ def joint_charts(state: ScanState) -> list[str]:
     for check in state.checks:
         traj, limits = joint_series(check)
         for tr in traj:
+            by_s = tr.x_label.startswith("s ")
+            marks = [
+                (f.s_mm if by_s else float(f.pose_index), f"{f.check}: {f.what}")
+                for f in check.failures
+                if f.seam_id == tr.label
+            ]
             for j in range(tr.q_deg.shape[1]):
                 name = tr.names[j] if j < len(tr.names) else f"J{j + 1}"
                 hl = []
                 if limits is not None:
-                    hl = [(float(limits[j, 0]), "lower limit"), (float(limits[j, 1]), "upper limit")]
+                    hl = [
+                        (float(limits[j, 0]), "lower limit"),
+                        (float(limits[j, 1]), "upper limit"),
+                    ]
                 chart = Chart(
                     f"{tr.label}: {name}",
                     tr.x_label,
                     "deg",
                     [Series(tr.x, tr.q_deg[:, j], name)],
                     hlines=hl,
+                    vlines=marks,
                     width=300,
                     height=160,
                 )

@@ -94,7 +94,9 @@ def _cloud(vis, state: ScanState, opts: SceneOptions, origin, air_hint) -> Float
         rgb = 0.35 + 0.35 * np.clip(heights / max(np.percentile(heights, 99.5), 1e-3), 0, 1)
         rgb = np.repeat(rgb[:, None], 3, axis=1)
     col = np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
-    geom = ColorPointsGeometry(as_columns((pts - origin) * _M, np.float32), as_columns(col, np.uint8))
+    geom = ColorPointsGeometry(
+        as_columns((pts - origin) * _M, np.float32), as_columns(col, np.uint8)
+    )
     vis["gluekit/cloud"].set_object(g.Points(geom, g.PointsMaterial(size=opts.point_size_mm * _M)))
     return normal
 
@@ -111,7 +113,9 @@ def _seams(vis, devs: list[SeamDeviation], opts: SceneOptions, origin) -> None:
             g.Line(g.PointsGeometry(pos, col), g.LineBasicMaterial(vertexColors=True))
         )
         dots = g.PointsGeometry(pos, col)
-        node["beads"].set_object(g.Points(dots, g.PointsMaterial(size=2.5 * opts.point_size_mm * _M)))
+        node["beads"].set_object(
+            g.Points(dots, g.PointsMaterial(size=2.5 * opts.point_size_mm * _M))
+        )
 
 
 def _paths(vis, state: ScanState, scan_from_robot: FloatArray, opts: SceneOptions, origin) -> None:
@@ -125,7 +129,9 @@ def _paths(vis, state: ScanState, scan_from_robot: FloatArray, opts: SceneOption
         node = vis["gluekit/paths"][_safe(path.seam_id)]
         tcp = as_columns((poses[:, :3, 3] - origin) * _M, np.float32)
         grey = as_columns(np.full((len(poses), 3), 0.25), np.float32)
-        node["tcp"].set_object(g.Line(g.PointsGeometry(tcp, grey), g.LineBasicMaterial(vertexColors=True)))
+        node["tcp"].set_object(
+            g.Line(g.PointsGeometry(tcp, grey), g.LineBasicMaterial(vertexColors=True))
+        )
         keep = np.zeros(len(poses), dtype=bool)
         keep[:: max(1, opts.triad_every)] = True
         bead = np.flatnonzero(np.asarray(path.roles) == "bead")
@@ -136,7 +142,10 @@ def _paths(vis, state: ScanState, scan_from_robot: FloatArray, opts: SceneOption
 
 def _markers(vis, markers: Markers, opts: SceneOptions, origin) -> None:
     radius = max(2.0, 2.0 * opts.point_size_mm) * _M
-    for name, pts, colour in (("gun_on", markers.gun_on, 0x20B030), ("gun_off", markers.gun_off, 0x202020)):
+    for name, pts, colour in (
+        ("gun_on", markers.gun_on, 0x20B030),
+        ("gun_off", markers.gun_off, 0x202020),
+    ):
         for k, p in enumerate(pts):
             node = vis["gluekit/gun"][name][str(k)]
             node.set_object(g.Sphere(radius), g.MeshLambertMaterial(color=colour))
@@ -157,17 +166,33 @@ def _translation(t: FloatArray) -> FloatArray:
     return out
 
 
-def _camera(vis, extent_pts: FloatArray, normal: FloatArray, origin: FloatArray) -> None:
-    """Frame the panel: look at its centre from the air side, tilted 35° along its width."""
+def view_from_scan(extent_pts: FloatArray, normal: FloatArray, origin: FloatArray) -> FloatArray:
+    """Rotation (4, 4) putting the panel's length along x and its air-side normal along z.
+
+    Why: the scan frame can be oriented any way (tracker coordinates); drawn
+    as is, the panel would sit skewed on screen under the camera's fixed z-up.
+    Also returns nothing about scale: the drawing stays in mm → m.
+    """
     local = extent_pts - origin
     _, _, vt = np.linalg.svd(local[:: max(1, len(local) // 20000)], full_matrices=False)
-    half = 0.5 * (local @ vt[:2].T).ptp(axis=0)
-    radius = float(np.hypot(*half)) * _M
+    n = normal / max(np.linalg.norm(normal), 1e-12)
+    e0 = vt[0] - np.dot(vt[0], n) * n
+    if np.linalg.norm(e0) < 1e-6:
+        e0 = vt[1] - np.dot(vt[1], n) * n
+    e0 /= np.linalg.norm(e0)
+    out = np.eye(4)
+    out[:3, :3] = np.stack([e0, np.cross(n, e0), n])
+    return out
+
+
+def _camera(vis, extent_pts: FloatArray, origin: FloatArray, view_from: FloatArray) -> None:
+    """Frame the panel from the air side, 35° off its normal, looking across its width."""
+    local = (extent_pts - origin) @ view_from[:3, :3].T
+    half = 0.5 * np.ptp(local, axis=0) * _M
+    tan_v = np.tan(np.deg2rad(75.0 / 2))
+    dist = 1.6 * max(half[1] / tan_v, half[0] / (tan_v * 2.0), 0.05) + half[2]
     tilt = np.deg2rad(35.0)
-    d = np.cos(tilt) * normal + np.sin(tilt) * (-vt[1])
-    d = d / np.linalg.norm(d)
-    dist = max(1.1 * radius / np.tan(np.deg2rad(75.0 / 2)), 0.05)
-    cam = d * dist
+    cam = dist * np.array([0.0, -np.sin(tilt), np.cos(tilt)])
     vis["/Cameras/default/rotated/<object>"].set_property(
         "position", [float(cam[0]), float(cam[2]), float(-cam[1])]
     )
@@ -196,7 +221,9 @@ def build_scene(
     _seams(vis, devs, opts, origin)
     _paths(vis, state, scan_from_robot, opts, origin)
     _markers(vis, markers, opts, origin)
-    _camera(vis, extent, normal, origin)
+    view_from = view_from_scan(extent, normal, origin)
+    vis["gluekit"].set_transform(view_from)
+    _camera(vis, extent, origin, view_from)
     return window.get_scene()
 
 

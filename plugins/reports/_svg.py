@@ -39,13 +39,13 @@ class Chart:
     height: int = 200
 
 
-def nice_ticks(lo: float, hi: float, n: int = 5) -> list[float]:
+def nice_ticks(lo: float, hi: float, n: int = 6) -> list[float]:
     """About ``n`` round tick values covering [lo, hi]."""
     if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
         return [lo] if math.isfinite(lo) else []
     raw = (hi - lo) / max(n, 1)
     mag = 10 ** math.floor(math.log10(raw))
-    step = next(m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= raw)
+    step = min((m * mag for m in (1, 2, 2.5, 5, 10)), key=lambda st: abs((hi - lo) / st - n))
     start = math.ceil(lo / step - 1e-9) * step
     ticks = []
     t = start
@@ -92,7 +92,7 @@ def _polyline_paths(x: FloatArray, y: FloatArray, sx, sy) -> list[str]:
 
 def render(chart: Chart) -> str:
     """The chart as an ``<svg>`` element string."""
-    w, h, ml, mr, mt, mb = chart.width, chart.height, 52, 10, 22, 34
+    w, h, ml, mr, mt, mb = chart.width, chart.height, 52, 10, 32, 34
     x0, x1, y0, y1 = _bounds(chart)
 
     def sx(v: float) -> float:
@@ -113,11 +113,20 @@ def render(chart: Chart) -> str:
             f'height="{h - mt - mb}" fill="#f4d0d0"/>'
         )
     for t in nice_ticks(y0, y1):
-        parts.append(f'<line x1="{ml}" x2="{w - mr}" y1="{sy(t):.1f}" y2="{sy(t):.1f}" class="gr"/>')
-        parts.append(f'<text x="{ml - 4}" y="{sy(t) + 4:.1f}" class="tl" text-anchor="end">{_fmt(t)}</text>')
+        parts.append(
+            f'<line x1="{ml}" x2="{w - mr}" y1="{sy(t):.1f}" y2="{sy(t):.1f}" class="gr"/>'
+        )
+        parts.append(
+            f'<text x="{ml - 4}" y="{sy(t) + 4:.1f}" class="tl" text-anchor="end">{_fmt(t)}</text>'
+        )
     for t in nice_ticks(x0, x1):
-        parts.append(f'<text x="{sx(t):.1f}" y="{h - mb + 14}" class="tl" text-anchor="middle">{_fmt(t)}</text>')
-    parts.append(f'<rect x="{ml}" y="{mt}" width="{w - ml - mr}" height="{h - mt - mb}" class="fr"/>')
+        parts.append(
+            f'<text x="{sx(t):.1f}" y="{h - mb + 14}" class="tl" '
+            f'text-anchor="middle">{_fmt(t)}</text>'
+        )
+    parts.append(
+        f'<rect x="{ml}" y="{mt}" width="{w - ml - mr}" height="{h - mt - mb}" class="fr"/>'
+    )
     for v, label in chart.hlines:
         parts.append(
             f'<line x1="{ml}" x2="{w - mr}" y1="{sy(v):.1f}" y2="{sy(v):.1f}" class="lim">'
@@ -126,7 +135,8 @@ def render(chart: Chart) -> str:
     for v, label in chart.vlines:
         if x0 <= v <= x1:
             parts.append(
-                f'<line x1="{sx(v):.1f}" x2="{sx(v):.1f}" y1="{mt}" y2="{h - mb}" class="ev">'
+                f'<line x1="{sx(v):.1f}" x2="{sx(v):.1f}" y1="{mt}" y2="{h - mb}" '
+                f'class="{"ev" if label.startswith("gun") else "ev bad"}">'
                 f"<title>{escape(label)}</title></line>"
             )
     for k, s in enumerate(chart.series):
@@ -138,7 +148,10 @@ def render(chart: Chart) -> str:
                 f"<title>{escape(s.label)}</title></polyline>"
             )
     parts.append(_legend(chart, w))
-    parts.append(f'<text x="{(ml + w - mr) / 2:.0f}" y="{h - 4}" class="al" text-anchor="middle">{escape(chart.x_label)}</text>')
+    parts.append(
+        f'<text x="{(ml + w - mr) / 2:.0f}" y="{h - 4}" class="al" '
+        f'text-anchor="middle">{escape(chart.x_label)}</text>'
+    )
     parts.append(
         f'<text x="12" y="{(mt + h - mb) / 2:.0f}" class="al" text-anchor="middle" '
         f'transform="rotate(-90 12 {(mt + h - mb) / 2:.0f})">{escape(chart.y_label)}</text>'
@@ -154,8 +167,8 @@ def _legend(chart: Chart, w: int) -> str:
         x -= 14 + 6 * len(label)
         color = escape(s.color or PALETTE[k % len(PALETTE)])
         out.append(
-            f'<rect x="{x}" y="6" width="10" height="3" fill="{color}"/>'
-            f'<text x="{x + 13}" y="11" class="lg">{label}</text>'
+            f'<rect x="{x}" y="22" width="10" height="3" fill="{color}"/>'
+            f'<text x="{x + 13}" y="27" class="lg">{label}</text>'
         )
     return "".join(out)
 
@@ -170,4 +183,5 @@ svg.chart .gr{stroke:#eee;stroke-width:1}
 svg.chart .fr{fill:none;stroke:#999;stroke-width:1}
 svg.chart .lim{stroke:#d62728;stroke-width:1.2;stroke-dasharray:6 3}
 svg.chart .ev{stroke:#2ca02c;stroke-width:1;stroke-dasharray:2 2}
+svg.chart .ev.bad{stroke:#d62728;stroke-width:1.5}
 """
