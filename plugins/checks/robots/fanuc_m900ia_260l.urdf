@@ -64,7 +64,7 @@
     <origin xyz="0 0 1.050" rpy="0 0 0"/>
     <parent link="link_2"/><child link="link_3"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="-3.4260567907549117" upper="2.8797932657906435" effort="0" velocity="1.6580627893946132"/>
+    <limit lower="-3.4260813216648690" upper="2.8797932657906435" effort="0" velocity="1.6580627893946132"/>
   </joint>
   <joint name="joint_4" type="revolute">
     <origin xyz="0 0 0.200" rpy="0 0 0"/>

@@ -1,0 +1,277 @@
+"""Check plugin ``reach``: can the robot run the program as written?
+
+For every pose of every seam, in program order, in the robot frame: inverse
+kinematics with Pinocchio (closed-form OPW start, then damped least-squares
+CLIK seeded from the previous pose), then joint limits with a margin,
+manipulability, configuration flips between neighbours, joint speeds at the
+programmed TCP speed, and the gun's clearance from the scanned panel. The
+poses checked are those parsed back from the written program
+(``Program.readback``) when there are any, else the plan; a readback that
+differs from the plan is itself a failure.
+
+Frames: tool paths and readback are ``robot_from_tcp`` (mm), robot frame =
+the cell's world; ``world_from_base`` places the controller's base frame
+in it. The cloud (scan frame) is mapped with ``robot_from_tracker``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gluekit_plugins.checks._clearance import Clearance, GunShape
+from gluekit_plugins.checks._evaluate import SeamVerdict, evaluate_seam, failures_of
+from gluekit_plugins.checks._kin import Arm
+from gluekit_plugins.checks._track import IkSettings, track
+from gluekit_plugins.checks.robots.models import RobotModel, generic_model, get_model
+from pydantic import Field
+
+from gluekit.api import (
+    CheckFailure,
+    CheckReport,
+    Params,
+    Plugin,
+    StageError,
+    ToolPath,
+    apply_transform,
+)
+
+
+class ReachParams(Params):
+    """Parameters of the reach check."""
+
+    model: str | None = Field(None, description="Robot model name; overrides the cell's.")
+    urdf_path: str | None = Field(None, description="URDF file; overrides the cell's.")
+    joint_margin_deg: float = Field(
+        2.0, ge=0.0, le=90.0, description="Least distance to a joint limit."
+    )
+    min_manipulability: float = Field(
+        0.1, ge=0.0, le=100.0, description="Least |det J| of the 6×6 Jacobian (m, rad)."
+    )
+    max_speed_ratio: float = Field(
+        1.0, gt=0.0, le=10.0, description="Largest joint speed as a fraction of its maximum."
+    )
+    max_joint_step_deg: float = Field(
+        10.0, gt=0.0, le=360.0, description="Largest joint step between neighbouring poses."
+    )
+    min_clearance_mm: float = Field(
+        2.0, ge=0.0, le=500.0, description="Least gun-to-panel gap (reported up to 25 mm)."
+    )
+    nozzle_length_mm: float = Field(
+        60.0, gt=0.0, le=1000.0, description="Nozzle length from the TCP."
+    )
+    nozzle_radius_mm: float = Field(3.0, gt=0.0, le=200.0, description="Nozzle radius.")
+    body_length_mm: float = Field(
+        250.0, ge=0.0, le=3000.0, description="Gun body length behind the nozzle."
+    )
+    body_radius_mm: float = Field(30.0, gt=0.0, le=500.0, description="Gun body radius.")
+    tcp_ignore_radius_mm: float = Field(
+        10.0,
+        ge=0.0,
+        le=200.0,
+        description="Cloud points this close to the TCP are the corner itself.",
+    )
+    clearance_voxel_mm: float = Field(
+        1.0, ge=0.0, le=20.0, description="Cloud thinning cube for the clearance test (0: none)."
+    )
+    ik_tol_mm: float = Field(0.01, gt=0.0, le=10.0, description="IK position tolerance.")
+    ik_tol_deg: float = Field(0.01, gt=0.0, le=10.0, description="IK orientation tolerance.")
+    readback_tol_mm: float = Field(
+        0.01, gt=0.0, le=10.0, description="Allowed readback-vs-plan gap."
+    )
+    readback_tol_deg: float = Field(
+        0.01, gt=0.0, le=10.0, description="Allowed readback-vs-plan angle."
+    )
+
+
+def _robot_model(p: ReachParams, ctx: Any) -> RobotModel | None:
+    cell = getattr(ctx, "cell", None)
+    robot = getattr(cell, "robot", None)
+    name = p.model or getattr(robot, "model", None)
+    urdf = Path(p.urdf_path) if p.urdf_path else getattr(robot, "urdf", None)
+    if not name and urdf is None:
+        return None
+    if urdf is not None and not Path(urdf).is_file():
+        raise StageError(f"reach: robot URDF {str(urdf)!r} does not exist")
+    try:
+        spec = get_model(name) if name else None
+    except KeyError as err:
+        if urdf is None:
+            raise StageError(f"reach: {err.args[0]}") from err
+        spec = None
+    if spec is None:
+        return generic_model(Path(urdf), name or "")
+    return spec.with_urdf(Path(urdf)) if urdf is not None else spec
+
+
+def _transform(ctx: Any, key: str, fallback_note: str) -> np.ndarray:
+    value = (getattr(ctx, "calibration", None) or {}).get(key)
+    if value is None:
+        ctx.warn(f"no {key} in the calibration: {fallback_note}")
+        return np.eye(4)
+    return np.asarray(value, dtype=float)
+
+
+def _world_from_base(ctx: Any) -> np.ndarray:
+    robot = getattr(getattr(ctx, "cell", None), "robot", None)
+    t = getattr(robot, "world_from_base", None)
+    return np.eye(4) if t is None else np.asarray(t, dtype=float)
+
+
+def _readback(programs: list[Any]) -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    for prog in programs:
+        for sid, poses in (prog.readback or {}).items():
+            out.setdefault(sid, np.asarray(poses, dtype=float))
+    return out
+
+
+def _readback_failures(path: ToolPath, rb: np.ndarray, p: ReachParams) -> list[CheckFailure]:
+    """Failures where the written poses differ from the plan."""
+    plan, s = np.asarray(path.poses), np.asarray(path.s_mm)
+    if rb.shape != plan.shape:
+        return [
+            CheckFailure(
+                "reach",
+                "readback",
+                path.seam_id,
+                -1,
+                float("nan"),
+                float(rb.shape[0]),
+                float(plan.shape[0]),
+            )
+        ]
+    dpos = np.linalg.norm(rb[:, :3, 3] - plan[:, :3, 3], axis=1)
+    rel = np.einsum("mji,mjk->mik", plan[:, :3, :3], rb[:, :3, :3])
+    cos = np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    drot = np.degrees(np.arccos(cos))
+    fails = failures_of(
+        "readback", dpos > p.readback_tol_mm, dpos, p.readback_tol_mm, path.seam_id, s, "max"
+    )
+    return fails + failures_of(
+        "readback",
+        (drot > p.readback_tol_deg) & (dpos <= p.readback_tol_mm),
+        drot,
+        p.readback_tol_deg,
+        path.seam_id,
+        s,
+        "max",
+    )
+
+
+def _clearance(ctx: Any, checked: list[np.ndarray], p: ReachParams) -> Clearance | None:
+    cloud = getattr(ctx, "cloud", None)
+    if cloud is None or len(cloud) == 0:
+        ctx.warn("no scan cloud in the context: gun clearance not checked")
+        return None
+    pts = np.asarray(cloud.points)
+    if getattr(cloud, "frame", "scan") != "robot":
+        pts = apply_transform(
+            _transform(ctx, "robot_from_tracker", "cloud taken as robot frame"), pts
+        )
+    tip = min(p.tcp_ignore_radius_mm, p.nozzle_length_mm)
+    if tip < p.nozzle_radius_mm + p.min_clearance_mm:
+        ctx.warn(
+            f"tcp_ignore_radius_mm {p.tcp_ignore_radius_mm} is less than nozzle radius plus "
+            "min_clearance_mm: the corner being sealed may itself count as a collision"
+        )
+    gun = GunShape(
+        segments=(
+            (-tip, -p.nozzle_length_mm, p.nozzle_radius_mm),
+            (-p.nozzle_length_mm, -p.nozzle_length_mm - p.body_length_mm, p.body_radius_mm),
+        ),
+        cap_mm=max(25.0, 2.0 * p.min_clearance_mm + 5.0),
+        voxel_mm=p.clearance_voxel_mm,
+    )
+    pos = np.concatenate([c[:, :3, 3] for c in checked]) if checked else np.zeros((1, 3))
+    return Clearance(pts, gun, np.stack([pos.min(axis=0), pos.max(axis=0)]))
+
+
+def _summary(arm: Arm, verdicts: dict[str, SeamVerdict], sources: dict[str, str]) -> tuple:
+    reach = np.concatenate([v.reachable for v in verdicts.values()])
+    metrics: dict[str, float] = {"poses": float(reach.size)}
+    metrics["reachable_pct"] = float(100.0 * reach.mean())
+    if reach.any():
+        pick = [(v, v.reachable) for v in verdicts.values()]
+        metrics["worst_joint_margin_deg"] = float(
+            min(v.margin_deg[m].min() for v, m in pick if m.any())
+        )
+        metrics["min_manipulability"] = float(
+            min(v.manipulability[m].min() for v, m in pick if m.any())
+        )
+        metrics["max_joint_speed_ratio"] = float(max(v.speed_ratio.max() for v, _ in pick))
+    clear = [v.clearance_mm for v in verdicts.values() if v.clearance_mm is not None]
+    if clear:
+        metrics["min_clearance_mm"] = float(min(c.min() for c in clear))
+    spec = arm.spec
+    series: dict[str, Any] = {
+        "robot": spec.name,
+        "joint_names": list(spec.joint_names),
+        "joint_limits_deg": [list(map(float, lim)) for lim in spec.limits_deg],
+        "max_joint_speed_deg_s": list(map(float, spec.max_speed_deg_s)),
+        "seams": {
+            sid: {
+                "source": sources[sid],
+                "joints_deg": v.q_deg.round(6).tolist(),
+                "reachable": v.reachable.tolist(),
+                "manipulability": v.manipulability.round(5).tolist(),
+                "joint_speed_ratio": v.speed_ratio.round(4).tolist(),
+                **(
+                    {}
+                    if v.clearance_mm is None
+                    else {"clearance_mm": v.clearance_mm.round(3).tolist()}
+                ),
+            }
+            for sid, v in verdicts.items()
+        },
+    }
+    return metrics, series
+
+
+def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: Any) -> CheckReport:
+    """Check every pose of every seam; see the module docstring."""
+    spec = _robot_model(params, ctx)
+    if spec is None:
+        ctx.warn("no cell: reach check skipped")
+        return CheckReport(name="reach", passed=True)
+    flange_from_tcp = _transform(ctx, "flange_from_tcp", "TCP taken at the flange")
+    arm = Arm(spec, flange_from_tcp, _world_from_base(ctx))
+    settings = IkSettings(tol_mm=params.ik_tol_mm, tol_deg=params.ik_tol_deg)
+    readback = _readback(programs)
+    failures: list[CheckFailure] = []
+    checked, sources = [], {}
+    for path in paths:
+        rb = readback.get(path.seam_id)
+        if rb is not None:
+            failures += _readback_failures(path, rb, params)
+        use_rb = rb is not None and rb.shape == path.poses.shape
+        checked.append(rb if use_rb else np.asarray(path.poses))
+        sources[path.seam_id] = "readback" if use_rb else "plan"
+    clearance = _clearance(ctx, checked, params) if paths else None
+    verdicts: dict[str, SeamVerdict] = {}
+    for path, poses in zip(paths, checked, strict=True):
+        if poses.shape[0] == 0:
+            continue
+        joints = track(arm, arm.targets(poses), settings)
+        clear = clearance(poses) if clearance is not None else None
+        verdict = evaluate_seam(arm, joints, poses, path, clear, params)
+        verdicts[path.seam_id] = verdict
+        failures += verdict.failures
+    if not verdicts:
+        return CheckReport(name="reach", passed=not failures, failures=tuple(failures))
+    metrics, series = _summary(arm, verdicts, sources)
+    return CheckReport(
+        name="reach", passed=not failures, failures=tuple(failures), metrics=metrics, series=series
+    )
+
+
+plugin = Plugin(
+    kind="check",
+    name="reach",
+    summary="Pinocchio simulation: reach, limits, singularities, flips, joint speeds, clearance.",
+    params=ReachParams,
+    run=run,
+    example={"model": "fanuc_m900ia_260l", "joint_margin_deg": 2.0, "min_clearance_mm": 2.0},
+    needs=("pinocchio",),
+)
