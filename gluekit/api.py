@@ -6,6 +6,15 @@ Plugins import nothing else from gluekit, so the core can change inside.
 from gluekit.atomic import open_atomic, write_bytes, write_text
 from gluekit.errors import InputError, PluginError, StageError
 from gluekit.plugin import KINDS, Message, NoParams, Params, Plugin, RunContext, ScanState
+from gluekit.rotations import (
+    abb_quaternion_from_rotation,
+    fanuc_wpr_deg_from_rotation,
+    kuka_abc_deg_from_rotation,
+    rotation_angle_deg,
+    rotation_from_abb_quaternion,
+    rotation_from_fanuc_wpr_deg,
+    rotation_from_kuka_abc_deg,
+)
 from gluekit.transforms import (
     apply_transform,
     invert_transform,
@@ -45,12 +54,19 @@ __all__ = [
     "SeamPoints",
     "StageError",
     "ToolPath",
+    "abb_quaternion_from_rotation",
     "apply_transform",
+    "fanuc_wpr_deg_from_rotation",
     "frozen_array",
     "invert_transform",
+    "kuka_abc_deg_from_rotation",
     "make_transform",
     "open_atomic",
     "rotation_about",
+    "rotation_angle_deg",
+    "rotation_from_abb_quaternion",
+    "rotation_from_fanuc_wpr_deg",
+    "rotation_from_kuka_abc_deg",
     "write_bytes",
     "write_text",
 ]

@@ -4,7 +4,9 @@ Frame convention (``ToolPath.poses`` are ``scan_from_tcp``):
 
 - z: tool axis, out of the nozzle into the corner. With zero work angle it is
   ``z = −normalise(n_skin + n_wall)``, the normals pointing into the air.
-- x: direction of travel, the curve's tangent made orthogonal to z.
+- x: direction of travel: the curve's derivative (smoothed like the axis, so
+  a kink or the seam of a closed curve cannot make it jump) made orthogonal
+  to z.
 - y = z × x.
 
 ``work_angle_deg`` turns the tool about x, away from the bisector: positive
@@ -31,11 +33,11 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from gluekit_plugins.frames._order import plan_order
 from pydantic import Field
 from scipy.ndimage import gaussian_filter1d
 
 from gluekit.api import Curve, Params, Plugin, RunContext, StageError, ToolPath
-from gluekit_plugins.frames._order import plan_order
 
 DENSE_MM = 0.5
 
@@ -57,7 +59,7 @@ class BisectorParams(Params):
         0.0, ge=-45.0, le=45.0, description="Tilt about y; + = push (nozzle ahead), − = drag."
     )
     smooth_mm: float = Field(
-        8.0, ge=0.0, le=500.0, description="Gaussian sigma for smoothing the tool axis."
+        8.0, ge=0.0, le=500.0, description="Gaussian sigma smoothing tool axis and tangent."
     )
     standoff_mm: float = Field(
         50.0, ge=0.0, le=1000.0, description="Approach/retract distance back along the tool axis."
@@ -79,6 +81,7 @@ class _Field:
     s: np.ndarray  # (G,) mm along the curve from u = 0
     u: np.ndarray  # (G,)
     z: np.ndarray  # (G, 3) smoothed bisector axis
+    tan: np.ndarray  # (G, 3) smoothed unit tangent (direction of increasing u)
     skin: np.ndarray  # (G, 3) smoothed skin normal
     length: float
     closed: bool
@@ -90,8 +93,10 @@ def _build_field(curve: Curve, smooth_mm: float) -> _Field:
     if length <= 1e-6:
         raise StageError(f"frames: seam {curve.seam_id!r} has zero length")
     n = max(3, int(np.ceil(length / DENSE_MM)) + 1)
-    s = np.linspace(0.0, length, n)
+    # closed: one period without the duplicated end, so that smoothing wraps cleanly
+    s = np.linspace(0.0, length, n, endpoint=not curve.closed)
     u = np.interp(s, s_tab, u_tab)
+    tan = curve.evaluate(u, derivative=1)
     skin, wall = curve.normals_at(u)
     bis = skin + wall
     norm = np.linalg.norm(bis, axis=1)
@@ -107,9 +112,15 @@ def _build_field(curve: Curve, smooth_mm: float) -> _Field:
         sigma = smooth_mm / (s[1] - s[0])
         z = gaussian_filter1d(z, sigma, axis=0, mode=mode)
         skin = gaussian_filter1d(skin, sigma, axis=0, mode=mode)
-    z /= np.linalg.norm(z, axis=1, keepdims=True)
-    skin = skin / np.linalg.norm(skin, axis=1, keepdims=True)
-    return _Field(s, u, z, skin, length, curve.closed)
+        tan = gaussian_filter1d(tan, sigma, axis=0, mode=mode)
+    unit = [v / np.linalg.norm(v, axis=1, keepdims=True) for v in (z, tan, skin)]
+    return _Field(s, u, unit[0], unit[1], unit[2], length, curve.closed)
+
+
+def _interp(fld: _Field, s_c: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Linear interpolation of a field on the grid (periodic for closed curves)."""
+    period = fld.length if fld.closed else None
+    return np.interp(s_c, fld.s, values, period=period)
 
 
 def _curve_s(fld: _Field, sigma: np.ndarray, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -135,13 +146,16 @@ def _frames_at(
     """(M, 4, 4) scan_from_tcp poses at travel coordinates ``sigma`` (mm)."""
     s_c, ext = _curve_s(fld, sigma, reverse)
     u = np.interp(s_c, fld.s, fld.u)
-    tan = curve.evaluate(u, derivative=1)
+    if fld.closed:  # u is not periodic: take it from the arc-length table directly
+        u_tab, s_tab = curve.arc_length_table()
+        u = np.interp(s_c, s_tab, u_tab)
+    tan = np.stack([_interp(fld, s_c, fld.tan[:, k]) for k in range(3)], 1)
     tan /= np.linalg.norm(tan, axis=1, keepdims=True)
     if reverse:
         tan = -tan
-    z0 = np.stack([np.interp(s_c, fld.s, fld.z[:, k]) for k in range(3)], 1)
+    z0 = np.stack([_interp(fld, s_c, fld.z[:, k]) for k in range(3)], 1)
     z0 /= np.linalg.norm(z0, axis=1, keepdims=True)
-    skin = np.stack([np.interp(s_c, fld.s, fld.skin[:, k]) for k in range(3)], 1)
+    skin = np.stack([_interp(fld, s_c, fld.skin[:, k]) for k in range(3)], 1)
     x0 = tan - np.sum(tan * z0, axis=1, keepdims=True) * z0
     x0 /= np.linalg.norm(x0, axis=1, keepdims=True)
     y0 = np.cross(z0, x0)

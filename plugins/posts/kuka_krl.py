@@ -1,0 +1,227 @@
+"""KUKA KRL post-processor: a ``.src`` + ``.dat`` pair.
+
+``.src``: ``DEF name( )`` with ``BAS(#INITMOV,0)``, ``$TOOL``/``$BASE``,
+``$APO.CDIS``, a BCO ``PTP $AXIS_ACT``, dispense-ready request (``$OUT``) and
+``WAIT FOR $IN``, then per seam a ``PTP`` approach, ``LIN ... C_DIS`` moves
+at ``$VEL.CP`` (m/s), and a ``PTP`` retract. The gun is switched with
+``TRIGGER WHEN PATH=-d DELAY=0 DO $OUT[n]=TRUE/FALSE`` (or ``DISTANCE=1
+DELAY=-t`` in ms) written just before the LIN that *ends* after the trigger
+point — KSS applies a TRIGGER to the next motion and only shifts it back
+within that motion, so the trigger must lie on it.
+
+Both files use CRLF line ends. ``.dat``: ``DEFDAT name`` with one
+``DECL E6POS XPn={X,Y,Z,A,B,C,...}`` per pose, A B C as
+``Rz(A) Ry(B) Rx(C)``; 3 decimals.
+
+Limits handled: names ≤ 24 characters of A–Z, 0–9, ``_`` (leading letter, not
+a keyword), ``$VEL.CP`` ≤ 2 m/s, C_DIS > 0, TRIGGER DELAY in whole ms.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Literal
+
+import numpy as np
+from gluekit_plugins.posts._common import (
+    Trigger,
+    check_paths,
+    kuka_abc_deg_from_rotation,
+    program_stem,
+    rotation_from_kuka_abc_deg,
+    sanitize_name,
+    tool_data,
+    triggers,
+    user_frame,
+)
+from pydantic import Field
+
+from gluekit.api import Params, Plugin, Program, RunContext, StageError, ToolPath
+
+#: KSS runs on Windows; its own editors write CRLF
+EOL = "\r\n"
+_KEYWORDS_TEXT = """
+DEF END DEFDAT ENDDAT DEFFCT ENDFCT LIN PTP CIRC IF THEN ELSE ENDIF FOR ENDFOR WHILE
+ENDWHILE LOOP ENDLOOP REPEAT UNTIL SWITCH CASE DEFAULT ENDSWITCH WAIT SEC TRIGGER WHEN
+DISTANCE DELAY DO PATH DECL GLOBAL PUBLIC EXT INT REAL BOOL CHAR FRAME POS E6POS AXIS
+E6AXIS STRUC ENUM TRUE FALSE AND OR NOT EXOR GOTO HALT RETURN CONTINUE INTERRUPT
+"""
+#: KRL keywords a program name must not be
+KEYWORDS = frozenset(_KEYWORDS_TEXT.split())
+
+
+class KukaParams(Params):
+    """Cell options of the KUKA KRL post."""
+
+    tool: int = Field(1, ge=1, le=16, description="TOOL_DATA index for $TOOL.")
+    base: int = Field(1, ge=1, le=32, description="BASE_DATA index for $BASE.")
+    user_frame: list[float] | None = Field(
+        None, min_length=6, max_length=6, description="BASE_DATA[base] as X,Y,Z,A,B,C (mm, deg)."
+    )
+    tool_from_calibration: bool = Field(
+        False, description="Write $TOOL as a FRAME literal from the calibrated flange_from_tcp."
+    )
+    gun_out: int = Field(1, ge=1, le=4096, description="$OUT number that opens the gun.")
+    ready_request_out: int = Field(2, ge=1, le=4096, description="$OUT requesting ready.")
+    ready_in: int = Field(1, ge=1, le=4096, description="$IN the dispenser sets when ready.")
+    c_dis_mm: float = Field(2.0, gt=0.0, le=100.0, description="$APO.CDIS for LIN C_DIS.")
+    ptp_vel_pct: int = Field(30, ge=1, le=100, description="BAS(#VEL_PTP) for approach/retract.")
+    advance: int = Field(3, ge=1, le=5, description="$ADVANCE (≥ 1 for approximation).")
+    trigger: Literal["path", "distance"] = Field(
+        "path", description="TRIGGER WHEN PATH (mm) or WHEN DISTANCE=1 DELAY (ms)."
+    )
+    status: int | None = Field(None, ge=0, le=7, description="E6POS S bits (None: omit).")
+    turn: int | None = Field(None, ge=0, le=63, description="E6POS T bits (None: omit).")
+    max_name_chars: int = Field(24, ge=6, le=24, description="Longest KRL name allowed.")
+    name_prefix: str = Field("", max_length=12, description="Prefix of the program name.")
+
+
+def _frame_literal(pose: np.ndarray) -> str:
+    x, y, z = (round(float(v), 3) + 0.0 for v in pose[:3, 3])
+    a, b, c = (round(v, 3) + 0.0 for v in kuka_abc_deg_from_rotation(pose[:3, :3]))
+    return f"X {x:.3f},Y {y:.3f},Z {z:.3f},A {a:.3f},B {b:.3f},C {c:.3f}"
+
+
+def _header(name: str, prm: KukaParams, ctx: RunContext) -> list[str]:
+    tool = f"TOOL_DATA[{prm.tool}]"
+    if prm.tool_from_calibration:
+        tool = "{FRAME: " + _frame_literal(tool_data(ctx)) + "}"
+    return [
+        "&ACCESS RVP",
+        "&REL 1",
+        f"DEF {name}( )",
+        ";FOLD INI",
+        "  BAS(#INITMOV,0)",
+        ";ENDFOLD (INI)",
+        f"$TOOL = {tool}",
+        f"$BASE = BASE_DATA[{prm.base}]",
+        f"$ADVANCE = {prm.advance}",
+        f"$APO.CDIS = {prm.c_dis_mm:.1f}",
+        f"BAS(#VEL_PTP,{prm.ptp_vel_pct})",
+        f"$OUT[{prm.gun_out}] = FALSE",
+        "PTP $AXIS_ACT",
+        f"$OUT[{prm.ready_request_out}] = TRUE",
+        f"WAIT FOR $IN[{prm.ready_in}] == TRUE",
+    ]
+
+
+def _trigger_line(tr: Trigger, prm: KukaParams) -> str:
+    state = "TRUE" if tr.on else "FALSE"
+    if prm.trigger == "path":
+        cond = f"PATH={-tr.dist_before_mm + 0.0:.3f} DELAY=0"
+    else:
+        cond = f"DISTANCE=1 DELAY={-round(tr.time_before_s * 1000)}"
+    return f"TRIGGER WHEN {cond} DO $OUT[{prm.gun_out}]={state}"
+
+
+def _seam_lines(
+    k: int, path: ToolPath, first: int, base_from_robot: np.ndarray, prm: KukaParams
+) -> tuple[list[str], list[str]]:
+    """(.src lines, .dat declarations) of one seam; points named XP<first>...."""
+    src, dat = [f"; SEAM {k} {path.seam_id}"], []
+    trig = triggers(path)
+    vel = None
+    st = "" if prm.status is None else f",S {prm.status}"
+    st += "" if prm.turn is None else f",T {prm.turn}"
+    for i, role in enumerate(path.roles):
+        pname = f"XP{first + i}"
+        pose = base_from_robot @ path.poses[i]
+        dat.append(
+            f"DECL E6POS {pname}={{{_frame_literal(pose)}{st}"
+            ",E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}"
+        )
+        if role in ("approach", "retract"):
+            src.append(f"PTP {pname}")
+            continue
+        v = float(np.asarray(path.speed_mm_s)[i]) / 1000.0
+        if not 0.0 < v <= 2.0:
+            raise StageError(f"kuka_krl: seam {path.seam_id!r} pose {i}: $VEL.CP {v:g} m/s")
+        if vel is None or abs(v - vel) > 1e-9:
+            src.append(f"$VEL.CP = {v:.4f}")
+            vel = v
+        src += [_trigger_line(tr, prm) for tr in trig.get(i, [])]
+        src.append(f"LIN {pname} C_DIS")
+    return src, dat
+
+
+def _texts(paths: list[ToolPath], prm: KukaParams, ctx: RunContext) -> tuple[str, str, str]:
+    name = sanitize_name(
+        program_stem(ctx),
+        max_chars=prm.max_name_chars,
+        prefix=prm.name_prefix,
+        upper=False,
+        reserved=KEYWORDS,
+    )
+    base_from_robot = np.linalg.inv(user_frame(prm.user_frame, "abc"))
+    src, dat = _header(name, prm, ctx), ["&ACCESS RVP", "&REL 1", f"DEFDAT {name}"]
+    first = 1
+    for k, path in enumerate(paths, 1):
+        s_lines, d_lines = _seam_lines(k, path, first, base_from_robot, prm)
+        src += s_lines
+        dat += d_lines
+        first += len(path.roles)
+    src += [f"$OUT[{prm.gun_out}] = FALSE", f"$OUT[{prm.ready_request_out}] = FALSE", "END"]
+    dat.append("ENDDAT")
+    return name, EOL.join(src) + EOL, EOL.join(dat) + EOL
+
+
+_DECL_RE = re.compile(
+    r"DECL E6POS (\w+)=\{X (\S+?),Y (\S+?),Z (\S+?),A (\S+?),B (\S+?),C ([^,}]+)", re.I
+)
+_SRC_RE = re.compile(r"^\s*(?:; SEAM (?P<seam>\d+)|(?:PTP|LIN) (?P<p>XP\d+))", re.I)
+
+
+def read_back(src: str, dat: str) -> dict[int, np.ndarray]:
+    """Poses per seam number (1-based) parsed from the .src/.dat texts.
+
+    Returns seam → (M, 4, 4) ``base_from_tcp`` poses (mm) as written.
+    """
+    table = {}
+    for m in _DECL_RE.finditer(dat):
+        vals = [float(v) for v in m.groups()[1:]]
+        pose = np.eye(4)
+        pose[:3, :3] = rotation_from_kuka_abc_deg(*vals[3:])
+        pose[:3, 3] = vals[:3]
+        table[m.group(1).upper()] = pose
+    seams: dict[int, list[np.ndarray]] = {}
+    current = 0
+    for line in src.splitlines():
+        m = _SRC_RE.match(line)
+        if m is None:
+            continue
+        if m.group("seam"):
+            current = int(m.group("seam"))
+        else:
+            seams.setdefault(current, []).append(table[m.group("p").upper()])
+    return {k: np.array(v) for k, v in seams.items()}
+
+
+def run(paths: list[ToolPath], params: KukaParams, ctx: RunContext) -> Program:
+    """Write the KRL .src/.dat pair for robot-frame ``paths``."""
+    check_paths(paths, "kuka_krl")
+    name, src, dat = _texts(paths, params, ctx)
+    files = {f"{name}.src": src, f"{name}.dat": dat}
+    robot_from_base = user_frame(params.user_frame, "abc")
+    back = read_back(src, dat)
+    readback = {
+        p.seam_id: np.einsum("ij,mjk->mik", robot_from_base, back.get(k, np.zeros((0, 4, 4))))
+        for k, p in enumerate(paths, 1)
+    }
+    return Program(
+        name=name,
+        post="kuka_krl",
+        files=files,
+        line_counts={fn: text.count("\n") for fn, text in files.items()},
+        readback=readback,
+        meta={"main": f"{name}.src", "tool": params.tool, "base": params.base},
+    )
+
+
+plugin = Plugin(
+    kind="post",
+    name="kuka_krl",
+    summary="KUKA KRL .src/.dat: PTP approach, LIN C_DIS bead, TRIGGER gun $OUT, E6POS.",
+    params=KukaParams,
+    run=run,
+    example={"tool": 1, "base": 1, "gun_out": 1, "c_dis_mm": 2.0},
+)
