@@ -10,7 +10,9 @@ bow displacement. Inside each stringer's footprint ``d`` equals that
 stringer's bow, so each cross-section is moved rigidly and stays perpendicular
 to the skin; between stringers ``d`` is interpolated (it only slides the skin
 within itself). Skin and stringer vertices along each foot edge are computed
-from the same flat coordinates, so the sealed corners are exact mesh vertices.
+from the same flat coordinates, so the sealed corners are exact mesh vertices
+(unless the stringer has a corner fillet: then the truth is the sharp
+intersection of the two faces, under the fillet).
 """
 
 from __future__ import annotations
@@ -18,10 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
-
 from gluekit_plugins.sim.profiles import Outline, make_outline
 from gluekit_plugins.sim.spec import PanelSpec, StringerSpec
+from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int32]
@@ -164,6 +165,7 @@ def _outline_of(s: StringerSpec) -> Outline:
         s.crown_width_mm,
         s.wall_angle_deg,
         s.mirror,
+        s.fillet_radius_mm,
     )
 
 
@@ -194,23 +196,27 @@ def build_panel(spec: PanelSpec) -> tuple[PanelShape, PanelMesh]:
     seams: list[Corner] = []
     internal: list[Corner] = []
     for i, (c, o) in enumerate(zip(shape.centres, shape.outlines, strict=True)):
-        prof = np.stack(np.broadcast_arrays(xs[:, None], c + o.vw[None, :, 0], o.vw[None, :, 1]), -1)
+        prof = np.stack(
+            np.broadcast_arrays(xs[:, None], c + o.vw[None, :, 0], o.vw[None, :, 1]), -1
+        )
         pts = shape.map(prof)
         verts.append(pts.reshape(-1, 3))
         tris.append(_grid_triangles(n_x, o.vw.shape[0], count))
         count += pts.shape[0] * pts.shape[1]
-        seams += _seams_of(i, o, pts)
+        seams += _seams_of(i, o, c, xs, shape)
         internal += _internal_of(i, o, pts)
     mesh = PanelMesh(np.concatenate(verts), np.concatenate(tris), tuple(seams), tuple(internal))
     return shape, mesh
 
 
-def _seams_of(i: int, o: Outline, pts: FloatArray) -> list[Corner]:
+def _seams_of(i: int, o: Outline, centre: float, xs: FloatArray, shape: PanelShape) -> list[Corner]:
+    """The two sealed corners: the skin meets the first face (sharp, under any fillet)."""
     out = []
-    for side, col in (("right", -1), ("left", 0)):
+    for side, k in (("right", 1), ("left", 0)):
         height, kind = o.end_wall(side)
+        flat = np.stack(np.broadcast_arrays(xs, centre + o.ends[k, 0], o.ends[k, 1]), axis=-1)
         sid = f"s{i:02d}"
-        out.append(Corner(f"{sid}-{side}-{kind}", sid, side, kind, height, pts[:, col].copy()))
+        out.append(Corner(f"{sid}-{side}-{kind}", sid, side, kind, height, shape.map(flat)))
     return out
 
 

@@ -79,6 +79,8 @@ class NozzleSet:
     flange_poses : (N, 4, 4) ``robot_from_flange`` as the controller reports them.
     touch_poses : (T, 4, 4) ``robot_from_flange`` of the 4-point TCP touches.
     centres_in_tracker, axes_in_tracker : (N, 3) true end-face centres / tool axes.
+    views_in_tracker : N arrays (P, 3): unit ray directions (scanner → nozzle) of the
+        passes of each scan.
     """
 
     scans: list[FloatArray]
@@ -89,6 +91,7 @@ class NozzleSet:
     centres_in_tracker: FloatArray
     axes_in_tracker: FloatArray
     touch_point_in_robot: FloatArray
+    views_in_tracker: list[FloatArray]
     geometry: NozzleGeometry = field(default_factory=NozzleGeometry)
     spec: dict = field(default_factory=dict)
 
@@ -123,9 +126,28 @@ def nozzle_mesh(geometry: NozzleGeometry, segments: int = 720):  # -> open3d Tri
     return mesh
 
 
+def _cast(scene, u: FloatArray, geometry: NozzleGeometry, rng: np.random.Generator,
+          spacing_mm: float, crop_length_mm: float) -> FloatArray:
+    """Hit points (TCP frame) of parallel rays along unit ``u``, uniform over the tip."""
+    import open3d as o3d
+
+    e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    half = 0.5 * crop_length_mm + geometry.body_diameter_mm / 2
+    centre = np.array([0.0, 0.0, -0.5 * crop_length_mm])
+    ab = rng.uniform(-half, half, size=(int((2 * half / spacing_mm) ** 2), 2))
+    origins = centre + ab[:, :1] * e1 + ab[:, 1:] * e2 - 200.0 * u
+    rays = np.hstack([origins, np.broadcast_to(u, origins.shape)]).astype(np.float32)
+    t_hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(float)
+    ok = np.isfinite(t_hit)
+    pts = origins[ok] + t_hit[ok, None] * u
+    return pts[pts[:, 2] > -crop_length_mm]
+
+
 def scan_nozzle(
     geometry: NozzleGeometry,
-    view_in_tcp: FloatArray,
+    views_in_tcp: FloatArray,
     rng: np.random.Generator,
     sigma_mm: float = 0.025,
     spacing_mm: float = 0.1,
@@ -133,41 +155,44 @@ def scan_nozzle(
     cut_offset_mm: float | None = None,
     n_outliers: int = 5,
 ) -> FloatArray:
-    """Simulate one T-Scan view of the nozzle; (M, 3) points in the TCP frame, mm.
+    """Simulate one T-Scan scan of the nozzle; (M, 3) points in the TCP frame, mm.
 
-    view_in_tcp : (3,) unit direction the rays travel (scanner → nozzle), TCP frame.
-    cut_offset_mm : when given, a partial view: points beyond this in-plane offset
-        from the axis, on a random side, are lost (stripe edge).
+    views_in_tcp : (P, 3) unit ray directions (scanner → nozzle), TCP frame, one per
+        pass of the hand-held scanner; each pass samples the tip at ``spacing_mm``.
+    cut_offset_mm : when given, a partial scan: the points beyond this offset from the
+        axis on one random side (in the face plane) were never swept.
+    Noise: ``sigma_mm`` along each ray (range), 0.3 of it across.
     """
     import open3d as o3d
 
     mesh = o3d.t.geometry.TriangleMesh.from_legacy(nozzle_mesh(geometry))
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(mesh)
-    u = np.asarray(view_in_tcp, float) / np.linalg.norm(view_in_tcp)
-    e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(u, e1)
-    half = 0.5 * crop_length_mm + geometry.body_diameter_mm / 2
-    centre = np.array([0.0, 0.0, -0.5 * crop_length_mm])
-    n_rays = int((2 * half / spacing_mm) ** 2)
-    ab = rng.uniform(-half, half, size=(n_rays, 2))
-    origins = centre + ab[:, :1] * e1 + ab[:, 1:] * e2 - 200.0 * u
-    rays = np.hstack([origins, np.broadcast_to(u, origins.shape)]).astype(np.float32)
-    t_hit = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(float)
-    ok = np.isfinite(t_hit)
-    pts = origins[ok] + t_hit[ok, None] * u
-    pts = pts[pts[:, 2] > -crop_length_mm]
+    parts = []
+    for view in np.atleast_2d(np.asarray(views_in_tcp, float)):
+        u = view / np.linalg.norm(view)
+        pts = _cast(scene, u, geometry, rng, spacing_mm, crop_length_mm)
+        e = np.linalg.svd(u[None])[2][1:]
+        noise = rng.normal(0.0, sigma_mm, (len(pts), 1)) * u
+        parts.append(pts + noise + rng.normal(0.0, 0.3 * sigma_mm, (len(pts), 2)) @ e)
+    pts = np.vstack(parts)
     if cut_offset_mm is not None:
         phi = rng.uniform(0, 2 * np.pi)
-        m = np.cos(phi) * e1 + np.sin(phi) * e2
-        pts = pts[pts @ m < cut_offset_mm]
-    noise = rng.normal(0.0, sigma_mm, (len(pts), 1)) * u
-    noise += rng.normal(0.0, 0.3 * sigma_mm, (len(pts), 2)) @ np.vstack([e1, e2])
-    pts = pts + noise
+        pts = pts[pts[:, :2] @ [np.cos(phi), np.sin(phi)] < cut_offset_mm]
     lo, hi = pts.min(axis=0) - 1.0, pts.max(axis=0) + 1.0
     out = rng.uniform(lo, hi, size=(n_outliers, 3))
     return np.vstack([pts, out])[rng.permutation(len(pts) + n_outliers)]
+
+
+def _views(rng: np.random.Generator, n_passes: int, view_deg: tuple[float, float]) -> FloatArray:
+    """(P, 3) pass directions in the TCP frame: off-axis in ``view_deg``, azimuths spread."""
+    az0 = rng.uniform(0, 2 * np.pi)
+    out = []
+    for k in range(n_passes):
+        off = np.radians(rng.uniform(*view_deg))
+        az = az0 + 2 * np.pi * k / n_passes + rng.uniform(-0.3, 0.3)
+        out.append(-np.array([np.sin(off) * np.cos(az), np.sin(off) * np.sin(az), np.cos(off)]))
+    return np.array(out)
 
 
 def _random_tool_rotation(rng: np.random.Generator, tilt_deg: float) -> FloatArray:
@@ -222,12 +247,14 @@ def simulate_nozzle_set(
     spacing_mm: float = 0.1,
     crop_length_mm: float = 12.0,
     view_deg: tuple[float, float] = (15.0, 55.0),
+    n_passes: int = 2,
 ) -> NozzleSet:
     """Simulate touch poses, nozzle poses and one nozzle scan per pose.
 
     The TCP positions are uniform in a ``spread_mm`` cube around (1500, 0, 900) mm
     (robot frame); tool z points down, tilted up to ``tilt_deg``. Each scan looks at
-    the end face from ``view_deg`` (min, max) off the tool axis; a ``partial_fraction``
+    the end face in ``n_passes`` sweeps from ``view_deg`` (min, max) off the tool axis
+    at azimuths spread round it; a ``partial_fraction``
     of scans lose part of the face at a stripe edge. ``pose_sigma_mm`` perturbs the
     reported flange positions of the nozzle poses.
     """
@@ -238,21 +265,20 @@ def simulate_nozzle_set(
     tracker_from_robot = invert_transform(r_t)
     touch_point = np.array([1400.0, 200.0, 300.0])
     touch = touch_poses(rng, f_t, touch_point, n_touch, touch_tilt_deg, touch_sigma_mm)
-    scans, poses, centres, axes = [], [], [], []
+    scans, poses, centres, axes, views = [], [], [], [], []
     for _ in range(n_poses):
         pos = np.array([1500.0, 0.0, 900.0]) + rng.uniform(-0.5, 0.5, 3) * spread_mm
         robot_from_tcp = make_transform(_random_tool_rotation(rng, tilt_deg), pos)
-        off = np.radians(rng.uniform(*view_deg))
-        az = rng.uniform(0, 2 * np.pi)
-        view = -np.array([np.sin(off) * np.cos(az), np.sin(off) * np.sin(az), np.cos(off)])
+        view = _views(rng, n_passes, view_deg)
         cut = None
         if rng.uniform() < partial_fraction:
-            cut = rng.uniform(0.2, 0.6) * geo.face_diameter_mm / 2
+            cut = rng.uniform(0.3, 0.8) * geo.face_diameter_mm / 2
         pts = scan_nozzle(geo, view, rng, sigma_mm, spacing_mm, crop_length_mm, cut, n_outliers)
         tracker_from_tcp = tracker_from_robot @ robot_from_tcp
         scans.append(apply_transform(tracker_from_tcp, pts))
         centres.append(tracker_from_tcp[:3, 3])
         axes.append(tracker_from_tcp[:3, 2])
+        views.append(view @ tracker_from_tcp[:3, :3].T)
         reported = robot_from_tcp @ invert_transform(f_t)
         reported[:3, 3] += rng.normal(0.0, pose_sigma_mm, 3)
         poses.append(reported)
@@ -270,6 +296,8 @@ def simulate_nozzle_set(
         "n_outliers": n_outliers,
         "spacing_mm": spacing_mm,
         "crop_length_mm": crop_length_mm,
+        "view_deg": list(view_deg),
+        "n_passes": n_passes,
     }
     return NozzleSet(
         scans=scans,
@@ -280,6 +308,7 @@ def simulate_nozzle_set(
         centres_in_tracker=np.array(centres),
         axes_in_tracker=np.array(axes),
         touch_point_in_robot=touch_point,
+        views_in_tracker=views,
         geometry=geo,
         spec=spec,
     )

@@ -25,6 +25,9 @@ Which corners are sealed (skin–stringer corners):
 
 Internal corners (never sealed) are the outline's other concave vertices:
 foot flange to web, web to the underside of a top flange, heel to web.
+
+``fillet_radius_mm`` rounds the two sealed corners with a concave arc
+(sealant squeeze-out); the seam truth stays the faces' sharp intersection.
 """
 
 from __future__ import annotations
@@ -44,28 +47,35 @@ class Outline:
     """A profile outline.
 
     vw : (K, 2) float64, mm, (v, w) vertices from the left end to the right end.
-    labels : one name per vertex ("" for unnamed) used for internal-corner ids.
+    labels : one name per vertex ("" for unnamed) used for internal-corner ids;
+        ``"~fillet"`` marks the vertices of a corner fillet.
+    ends : (2, 2) float64, (v, w) of the left and right skin corners: where the
+        skin meets the face rising from it (the faces' intersection, which lies
+        under the fillet when there is one).
+    walls : heights (mm) of the faces rising from the skin at the left and right.
     """
 
     vw: FloatArray
     labels: tuple[str, ...]
+    ends: FloatArray
+    walls: tuple[float, float]
 
     def concave(self) -> NDArray[np.bool_]:
         """(K,) bool: interior vertices where the outline turns concave (seen from the air).
 
         The outline runs left (+v) to right over the top, so the material lies
-        to the left of travel: a right (clockwise) turn is concave.
+        to the left of travel: a right (clockwise) turn is concave. Fillet
+        vertices are never reported.
         """
         d = np.diff(self.vw, axis=0)
         cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
         out = np.zeros(len(self.vw), dtype=bool)
         out[1:-1] = cross < -1e-12
-        return out
+        return out & np.array([not lab.startswith("~") for lab in self.labels])
 
     def end_wall(self, side: str) -> tuple[float, str]:
         """Height (mm) of the face rising from the skin at ``side`` end and its seam kind."""
-        nxt = self.vw[1] if side == "left" else self.vw[-2]
-        height = float(nxt[1])
+        height = self.walls[0] if side == "left" else self.walls[1]
         return height, ("web" if height >= WEB_MIN_HEIGHT_MM else "step")
 
 
@@ -75,7 +85,52 @@ def _outline(points: list[tuple[float, float, str]]) -> Outline:
     keep[1:] = np.any(np.abs(np.diff(vw, axis=0)) > 1e-9, axis=1)
     vw = vw[keep]
     labels = tuple(p[2] for p, k in zip(points, keep, strict=True) if k)
-    return Outline(vw=vw, labels=labels)
+    ends = vw[[0, -1]].copy()
+    return Outline(vw=vw, labels=labels, ends=ends, walls=(float(vw[1, 1]), float(vw[-2, 1])))
+
+
+def _mirrored(o: Outline) -> Outline:
+    flip = np.array([-1.0, 1.0])
+    return Outline(
+        vw=o.vw[::-1] * flip,
+        labels=tuple(_swap_sides(s) for s in o.labels[::-1]),
+        ends=o.ends[::-1] * flip,
+        walls=(o.walls[1], o.walls[0]),
+    )
+
+
+def _fillet_start(vw: FloatArray, radius: float, segments: int = 6) -> FloatArray:
+    """Replace the first vertex (skin corner) by a concave arc of ``radius``.
+
+    Returns the arc (segments + 1, 2) from the tangent point on the skin to the
+    tangent point on the first face; the rest of the outline follows it.
+    """
+    corner, nxt = vw[0], vw[1]
+    skin = np.array([np.sign(corner[0]) or 1.0, 0.0])
+    wall = (nxt - corner) / np.linalg.norm(nxt - corner)
+    theta = np.arccos(np.clip(skin @ wall, -1.0, 1.0))
+    dist = radius / np.tan(theta / 2)
+    if dist >= 0.9 * np.linalg.norm(nxt - corner):
+        raise ValueError(f"fillet radius {radius} mm is too large for a {nxt[1]:.2f} mm face")
+    bis = (skin + wall) / np.linalg.norm(skin + wall)
+    centre = corner + radius / np.sin(theta / 2) * bis
+    a0 = np.arctan2(*(corner + dist * skin - centre)[::-1])
+    a1 = np.arctan2(*(corner + dist * wall - centre)[::-1])
+    da = (a1 - a0 + np.pi) % (2 * np.pi) - np.pi
+    ang = a0 + da * np.linspace(0.0, 1.0, segments + 1)
+    return centre + radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+
+
+def with_fillets(o: Outline, radius_mm: float) -> Outline:
+    """The outline with concave fillets of ``radius_mm`` at both skin corners."""
+    if radius_mm <= 0:
+        return o
+    left = _fillet_start(o.vw, radius_mm)
+    right = _fillet_start(o.vw[::-1], radius_mm)[::-1]
+    vw = np.concatenate([left, o.vw[1:-1], right])
+    mark = ("~fillet",)
+    labels = mark * len(left) + o.labels[1:-1] + mark * len(right)
+    return Outline(vw=vw, labels=labels, ends=o.ends, walls=o.walls)
 
 
 def _z_or_l(t: float, h: float, foot: float, heel: float, top: float) -> list:
@@ -132,12 +187,15 @@ def make_outline(
     crown_width_mm: float,
     wall_angle_deg: float,
     mirror: bool = False,
+    fillet_radius_mm: float = 0.0,
 ) -> Outline:
     """Build the outline of one profile (see the module docstring for the shapes).
 
     ``top_flange_mm`` is used by Z and J (outstand beyond the web), ignored by
     L, T and hat; ``heel_mm`` by Z and L; ``crown_width_mm`` and
-    ``wall_angle_deg`` (wall to skin) by hat.
+    ``wall_angle_deg`` (wall to skin) by hat. ``fillet_radius_mm`` rounds the
+    two sealed skin corners (sealant squeeze-out); their ``ends`` stay the
+    sharp intersection of the faces.
     """
     t, h = thickness_mm, height_mm
     if profile == "z":
@@ -154,10 +212,8 @@ def make_outline(
         raise ValueError(f"unknown profile {profile!r}; one of {PROFILES}")
     out = _outline(pts)
     if mirror:
-        vw = out.vw[::-1] * np.array([-1.0, 1.0])
-        labels = tuple(_swap_sides(s) for s in out.labels[::-1])
-        out = Outline(vw=vw, labels=labels)
-    return out
+        out = _mirrored(out)
+    return with_fillets(out, fillet_radius_mm)
 
 
 def _swap_sides(label: str) -> str:

@@ -6,7 +6,10 @@ bow). Each line is a fan of rays from the scanner origin ``standoff_mm`` from
 an aim point ``aim_height_mm`` above the skin, tilted by ``tilt`` about the
 travel direction (+tilt puts the scanner on the panel's +y side). All rays of
 a pass go to open3d's ``RaycastingScene`` in one call; what comes back is
-thinned by depth of field and grazing incidence, then made noisy: Gaussian
+thinned by depth of field, grazing incidence and the camera's line of sight
+(a triangulating scanner only records a lit point its camera also sees; the
+camera sits ``camera_baseline_mm`` ahead of the laser along the travel), then
+made noisy: Gaussian
 range noise along the ray, a few gross range outliers, dropped stretches of
 lines and a few stray points in the air. Everything is in the panel frame.
 """
@@ -16,10 +19,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
-
 from gluekit_plugins.sim.geometry import PanelShape
 from gluekit_plugins.sim.spec import ScannerSpec
+from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
@@ -43,7 +45,7 @@ class PassScan:
     origins: FloatArray
 
 
-def make_scene(vertices: FloatArray, triangles: NDArray[np.int32]):  # noqa: ANN201
+def make_scene(vertices: FloatArray, triangles: NDArray[np.int32]):
     """An open3d ``RaycastingScene`` holding the mesh (panel frame)."""
     import open3d as o3d
 
@@ -57,8 +59,12 @@ def make_scene(vertices: FloatArray, triangles: NDArray[np.int32]):  # noqa: ANN
 
 def _pass_rays(
     shape: PanelShape, y_centre: float, tilt_rad: float, sc: ScannerSpec
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Origins (L, 3), unit ray directions (L, P, 3), view axes (L, 3) and line x (L,)."""
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Rays of one pass, panel frame.
+
+    Returns origins (L, 3), unit ray directions (L, P, 3), view axes (L, 3),
+    nominal line x (L,) and unit travel directions (L, 3).
+    """
     half = shape.length / 2.0
     xs = np.arange(-half, half + 1e-9, sc.line_pitch_mm)
     pts, tx, ty, nrm = shape.frame_at(xs, y_centre)
@@ -66,12 +72,12 @@ def _pass_rays(
     back = np.cos(tilt_rad) * nrm + np.sin(tilt_rad) * ty
     lateral = np.cos(tilt_rad) * ty - np.sin(tilt_rad) * nrm
     origins = aim + sc.standoff_mm * back
-    n_pts = int(round(sc.stripe_width_mm / sc.point_pitch_mm)) + 1
+    n_pts = round(sc.stripe_width_mm / sc.point_pitch_mm) + 1
     u = np.linspace(-sc.stripe_width_mm / 2, sc.stripe_width_mm / 2, n_pts)
     targets = aim[:, None, :] + u[None, :, None] * lateral[:, None, :]
     dirs = targets - origins[:, None, :]
     dirs /= np.linalg.norm(dirs, axis=2, keepdims=True)
-    return origins, dirs, -back, xs
+    return origins, dirs, -back, xs, tx
 
 
 def _keep_lines(xs: FloatArray, sc: ScannerSpec, rng: np.random.Generator) -> NDArray[np.bool_]:
@@ -96,7 +102,9 @@ def scan_pass(
     """Simulate one pass along stringer ``stringer`` at ``tilt_deg``."""
     import open3d as o3d
 
-    origins, dirs, view, xs = _pass_rays(shape, shape.centres[stringer], np.radians(tilt_deg), sc)
+    origins, dirs, view, xs, travel = _pass_rays(
+        shape, shape.centres[stringer], np.radians(tilt_deg), sc
+    )
     n_lines, n_pts = dirs.shape[:2]
     rays = np.concatenate([np.repeat(origins[:, None, :], n_pts, 1), dirs], axis=2)
     hit = scene.cast_rays(o3d.core.Tensor(rays.reshape(-1, 6).astype(np.float32)))
@@ -110,6 +118,9 @@ def scan_pass(
     ok = np.isfinite(t_hit) & (np.abs(depth) <= sc.depth_mm)
     ok &= rng.random(ok.shape) < p_keep
     ok &= _keep_lines(xs, sc, rng)[:, None]
+    if sc.camera_baseline_mm > 0:
+        cams = origins + sc.camera_baseline_mm * travel
+        ok[ok] = _camera_sees(scene, origins, dirs, t_hit, nrm, cams, ok)
     line_idx, pt_idx = np.nonzero(ok)
     t = t_hit[line_idx, pt_idx] + rng.normal(0.0, sc.range_sigma_mm, line_idx.shape[0])
     gross = rng.random(t.shape[0]) < sc.outlier_fraction
@@ -129,6 +140,29 @@ def scan_pass(
     return PassScan(
         stringer, tilt_deg, pts[order], n[order], inten[order], line_idx[order], xs, origins
     )
+
+
+def _camera_sees(
+    scene: object,
+    origins: FloatArray,
+    dirs: FloatArray,
+    t_hit: FloatArray,
+    nrm: FloatArray,
+    cams: FloatArray,
+    ok: NDArray[np.bool_],
+) -> NDArray[np.bool_]:
+    """(M,) bool for the M ``ok`` hits: is the segment hit → camera free of the mesh?"""
+    import open3d as o3d
+
+    line_idx, pt_idx = np.nonzero(ok)
+    d = dirs[line_idx, pt_idx]
+    n = nrm[line_idx, pt_idx]
+    n = n * -np.sign(np.sum(n * d, axis=1))[:, None]
+    start = origins[line_idx] + t_hit[line_idx, pt_idx, None] * d + 1e-3 * n
+    seg = cams[line_idx] - start
+    rays = np.concatenate([start, seg], axis=1).astype(np.float32)
+    hidden = scene.test_occlusions(o3d.core.Tensor(rays), tnear=1e-5, tfar=1.0).numpy()
+    return ~hidden.astype(bool)
 
 
 def _stray_points(

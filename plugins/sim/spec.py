@@ -62,6 +62,9 @@ class StringerSpec(_Model):
     wall_angle_deg: float = Field(80.0, ge=45, le=90, description="Hat: wall to skin angle.")
     bow_mm: float = Field(0.0, ge=-30, le=30, description="Lateral bow (+y) at mid-length.")
     mirror: bool = Field(False, description="Swap the profile's left and right.")
+    fillet_radius_mm: float = Field(
+        0.0, ge=0, le=5, description="Concave fillet (sealant squeeze-out) in the sealed corners."
+    )
 
 
 class ScannerSpec(_Model):
@@ -74,6 +77,12 @@ class ScannerSpec(_Model):
     depth_mm: float = Field(50.0, gt=1, le=500, description="Half depth of field (±).")
     tilts_deg: tuple[float, ...] = Field(
         (-30.0, 30.0), min_length=1, description="One pass per tilt about the stringer axis."
+    )
+    camera_baseline_mm: float = Field(
+        70.0,
+        ge=0,
+        le=500,
+        description="Camera offset from the laser along the travel; 0 = no camera shadowing.",
     )
     aim_height_mm: float = Field(10.0, ge=0, le=100, description="Aim point above the skin.")
     max_incidence_deg: float = Field(

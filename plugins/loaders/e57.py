@@ -1,0 +1,103 @@
+"""Loader ``e57``: ASTM E57 files (PolyWorks / tracker software exports) via pye57.
+
+All scans in the file are merged; each scan's pose (rotation + translation,
+``world_from_scan``) is applied, so the cloud is in the file's common frame
+(frame ``scan``). Cartesian or spherical coordinates; points flagged invalid
+are dropped. E57 stores metres, so ``units="m"`` (default) scales to mm.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import Field
+
+from gluekit.api import Cloud, InputError, Params, Plugin, RunContext
+
+FloatArray = NDArray[np.float64]
+
+
+class E57Params(Params):
+    """Parameters of the ``e57`` loader."""
+
+    units: Literal["m", "mm"] = Field("m", description="Length unit of the file (E57: metres).")
+    apply_pose: bool = Field(True, description="Apply each scan's pose (merge in one frame).")
+
+
+def _xyz(data: dict[str, NDArray[Any]]) -> FloatArray:
+    if all(f"cartesian{a}" in data for a in "XYZ"):
+        xyz = np.stack([data[f"cartesian{a}"] for a in "XYZ"], axis=1).astype(float)
+        bad = data.get("cartesianInvalidState")
+    elif all(k in data for k in ("sphericalRange", "sphericalAzimuth", "sphericalElevation")):
+        r = data["sphericalRange"].astype(float)
+        az = data["sphericalAzimuth"].astype(float)
+        el = data["sphericalElevation"].astype(float)
+        xyz = np.stack(
+            [r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az), r * np.sin(el)], axis=1
+        )
+        bad = data.get("sphericalInvalidState")
+    else:
+        raise ValueError(f"no cartesian or spherical coordinates; fields {sorted(data)}")
+    keep = np.all(np.isfinite(xyz), axis=1)
+    if bad is not None:
+        keep &= np.asarray(bad) == 0
+    return np.where(keep[:, None], xyz, np.nan)
+
+
+def _scan(e57: Any, index: int, params: E57Params) -> tuple[FloatArray, FloatArray | None]:
+    data = e57.read_scan_raw(index)
+    xyz = _xyz(data)
+    if params.apply_pose:
+        header = e57.get_header(index)
+        xyz = xyz @ np.asarray(header.rotation_matrix, float).T + np.asarray(
+            header.translation, float
+        )
+    inten = data.get("intensity")
+    keep = np.all(np.isfinite(xyz), axis=1)
+    return xyz[keep], None if inten is None else np.asarray(inten, float)[keep]
+
+
+def run(path: Path, params: E57Params, ctx: RunContext) -> Cloud:
+    """Read every scan of an E57 file into one ``Cloud`` (mm, frame ``scan``)."""
+    import pye57
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    try:
+        e57 = pye57.E57(str(path))
+    except Exception as err:  # libE57 raises its own exception types
+        raise InputError(f"{path}: not a readable E57 file: {err}") from err
+    try:
+        if e57.scan_count == 0:
+            raise InputError(f"{path}: the E57 file holds no scans")
+        parts = [_scan(e57, i, params) for i in range(e57.scan_count)]
+    except InputError:
+        raise
+    except Exception as err:  # damaged binary sections surface as libE57 errors
+        raise InputError(f"{path}: cannot read E57 scan data: {err}") from err
+    finally:
+        e57.close()
+    scale = 1000.0 if params.units == "m" else 1.0
+    points = np.concatenate([p for p, _ in parts]) * scale
+    inten = None
+    if all(i is not None for _, i in parts):
+        inten = np.concatenate([i for _, i in parts])
+    elif any(i is not None for _, i in parts):
+        ctx.warn(f"{path}: intensity missing from some scans; dropped")
+    return Cloud(points=points, frame="scan", intensity=inten)
+
+
+plugin = Plugin(
+    kind="loader",
+    name="e57",
+    summary="E57 scans (all merged, each scan's pose applied) → one cloud",
+    params=E57Params,
+    run=run,
+    example={"units": "m"},
+    needs=("pye57",),
+    extras={"suffixes": (".e57",)},
+)

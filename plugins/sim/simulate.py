@@ -1,0 +1,153 @@
+"""``simulate_panel``: mesh, scan passes, tracker frame and truth of one spec.
+
+Frames: ``panel`` (see ``geometry``), ``tracker`` = scan frame (random rigid
+pose of the panel, drawn from the seed), ``robot`` (sample cell: z up, the
+panel's skin facing +z, its centre at ``PANEL_IN_ROBOT_MM``, stringers along
+robot y). Hence ``robot_from_tracker = robot_from_panel @ inv(tracker_from_panel)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from gluekit_plugins.sim.geometry import Corner, PanelMesh, build_panel
+from gluekit_plugins.sim.scanner import PassScan, make_scene, scan_pass
+from gluekit_plugins.sim.spec import PanelSpec
+from numpy.typing import NDArray
+
+from gluekit.api import Cloud, apply_transform, invert_transform, make_transform
+
+FloatArray = NDArray[np.float64]
+PANEL_IN_ROBOT_MM = (1800.0, 0.0, 400.0)
+TRUTH_SCHEMA = "gluekit.truth/1"
+
+
+def robot_from_panel() -> FloatArray:
+    """Fixed 4×4 of the sample cell: panel x → robot +y, panel z → robot +z."""
+    rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    return make_transform(rot, PANEL_IN_ROBOT_MM)
+
+
+def random_tracker_from_panel(spec: PanelSpec, rng: np.random.Generator) -> FloatArray:
+    """A random rigid 4×4 mapping panel coordinates to the tracker (scan) frame."""
+    rot = np.eye(3)
+    if spec.tracker.random_rotation:
+        q = rng.normal(size=4)
+        w, x, y, z = q / np.linalg.norm(q)
+        rot = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+    off = spec.tracker.max_offset_mm
+    return make_transform(rot, rng.uniform(-off, off, 3))
+
+
+@dataclass(frozen=True)
+class SimulatedScan:
+    """One simulated scan, everything in the scan (tracker) frame, mm.
+
+    points : (N, 3) float64. normals : (N, 3) true unit normals or None.
+    intensity : (N,) float64 in [0, 1]. pass_index : (N,) int, which pass.
+    line_index : (N,) int, line within its pass (points are ordered by pass, then line).
+    truth : the truth JSON content (schema ``gluekit.truth/1``).
+    mesh_vertices : (V, 3) float64; mesh_triangles : (T, 3) int32.
+    passes : (stringer, tilt_deg) of each pass.
+    """
+
+    spec: PanelSpec
+    points: FloatArray
+    normals: FloatArray | None
+    intensity: FloatArray
+    pass_index: NDArray[np.int64]
+    line_index: NDArray[np.int64]
+    truth: dict[str, Any]
+    mesh_vertices: FloatArray
+    mesh_triangles: NDArray[np.int32]
+    tracker_from_panel: FloatArray
+    passes: tuple[tuple[int, float], ...] = field(default=())
+
+    def to_cloud(self) -> Cloud:
+        """The scan as a gluekit ``Cloud`` (frame ``scan``, with intensity and normals if any)."""
+        return Cloud(
+            points=self.points, frame="scan", normals=self.normals, intensity=self.intensity
+        )
+
+
+def simulate_panel(spec: PanelSpec, seed: int | None = None) -> SimulatedScan:
+    """Simulate the scan of ``spec``; ``seed`` (default ``spec.seed``) fixes every draw."""
+    if seed is not None:
+        spec = spec.model_copy(update={"seed": int(seed)})
+    rng = np.random.default_rng(spec.seed)
+    tracker_from_panel = random_tracker_from_panel(spec, rng)
+    shape, mesh = build_panel(spec)
+    scene = make_scene(mesh.vertices, mesh.triangles)
+    scans: list[PassScan] = []
+    for i in range(len(spec.stringers)):
+        for tilt in spec.scanner.tilts_deg:
+            scans.append(scan_pass(scene, shape, i, tilt, spec.scanner, rng))
+    scan = _assemble(spec, scans, mesh, tracker_from_panel)
+    for arr in (scan.points, scan.normals, scan.intensity, scan.mesh_vertices):
+        if arr is not None:
+            arr.setflags(write=False)
+    return scan
+
+
+def _assemble(
+    spec: PanelSpec,
+    scans: list[PassScan],
+    mesh: PanelMesh,
+    tracker_from_panel: FloatArray,
+) -> SimulatedScan:
+    """Concatenate the passes and move everything into the tracker frame."""
+    pts = np.concatenate([s.points for s in scans])
+    nrm = np.concatenate([s.normals for s in scans])
+    rot = tracker_from_panel[:3, :3]
+    return SimulatedScan(
+        spec=spec,
+        points=apply_transform(tracker_from_panel, pts),
+        normals=nrm @ rot.T if spec.scanner.normals else None,
+        intensity=np.concatenate([s.intensity for s in scans]),
+        pass_index=np.concatenate([np.full(len(s.points), k) for k, s in enumerate(scans)]),
+        line_index=np.concatenate([s.line for s in scans]),
+        truth=make_truth(spec, mesh, tracker_from_panel),
+        mesh_vertices=apply_transform(tracker_from_panel, mesh.vertices),
+        mesh_triangles=mesh.triangles,
+        tracker_from_panel=tracker_from_panel,
+        passes=tuple((s.stringer, s.tilt_deg) for s in scans),
+    )
+
+
+def _corner_json(c: Corner, tracker_from_panel: FloatArray, seam: bool) -> dict[str, Any]:
+    pts = np.round(apply_transform(tracker_from_panel, c.points), 5).tolist()
+    if not seam:
+        return {"id": c.id, "stringer": c.stringer, "height_mm": c.wall_height_mm, "points": pts}
+    return {
+        "id": c.id,
+        "kind": c.kind,
+        "stringer": c.stringer,
+        "side": c.side,
+        "wall_height_mm": round(c.wall_height_mm, 6),
+        "points": pts,
+    }
+
+
+def make_truth(spec: PanelSpec, mesh: PanelMesh, tracker_from_panel: FloatArray) -> dict[str, Any]:
+    """The truth JSON content: seams and internal corners in the scan frame."""
+    robot_from_tracker = robot_from_panel() @ invert_transform(tracker_from_panel)
+    return {
+        "schema": TRUTH_SCHEMA,
+        "frame": "scan",
+        "units": "mm",
+        "seams": [_corner_json(c, tracker_from_panel, True) for c in mesh.seams],
+        "internal_corners": [_corner_json(c, tracker_from_panel, False) for c in mesh.internal],
+        "robot_from_tracker": robot_from_tracker.tolist(),
+        "tracker_from_panel": tracker_from_panel.tolist(),
+        "robot_from_panel": robot_from_panel().tolist(),
+        "noise_sigma_mm": spec.scanner.range_sigma_mm,
+        "spec": spec.model_dump(mode="json"),
+    }
