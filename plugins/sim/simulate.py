@@ -31,7 +31,16 @@ def robot_from_panel() -> FloatArray:
 
 
 def random_tracker_from_panel(spec: PanelSpec, rng: np.random.Generator) -> FloatArray:
-    """A random rigid 4×4 mapping panel coordinates to the tracker (scan) frame."""
+    """A rigid 4×4 mapping panel coordinates to the tracker (scan) frame.
+
+    Random (from ``rng``) unless the spec fixes the tracker in the robot frame,
+    as in a real cell where the tracker stays put and panels come and go.
+    """
+    if spec.tracker.robot_from_tracker is not None:
+        fixed = np.asarray(spec.tracker.robot_from_tracker, dtype=float)
+        if fixed.shape != (4, 4):
+            raise ValueError(f"tracker.robot_from_tracker: expected 4x4, got {fixed.shape}")
+        return invert_transform(fixed) @ robot_from_panel()
     rot = np.eye(3)
     if spec.tracker.random_rotation:
         q = rng.normal(size=4)

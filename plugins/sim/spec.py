@@ -114,6 +114,11 @@ class TrackerSpec(_Model):
 
     max_offset_mm: float = Field(3000.0, ge=0, le=20000, description="Random translation bound.")
     random_rotation: bool = Field(True, description="Random orientation of the tracker frame.")
+    robot_from_tracker: tuple[tuple[float, float, float, float], ...] | None = Field(
+        None,
+        description="A fixed tracker pose in the sample cell's robot frame (4x4, mm), e.g. "
+        "the cell's calibrated tracker; replaces the random frame.",
+    )
 
 
 class PanelSpec(_Model):
