@@ -21,6 +21,7 @@ def open_atomic(path: Path, mode: str = "w", newline: str | None = None) -> Iter
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".tmp-{path.name}.", dir=path.parent)
+    os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide outputs from the QA engineer's account
     done = False
     try:
         binary = "b" in mode

@@ -18,6 +18,7 @@ Why ray casting in the TCP frame: open3d casts in float32; nozzle-local coordina
 
 from __future__ import annotations
 
+import itertools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -113,7 +114,7 @@ def nozzle_mesh(geometry: NozzleGeometry, segments: int = 720):  # -> open3d Tri
             rings.append(start + np.arange(segments))
     tris = []
     nxt = np.roll(np.arange(segments), -1)
-    for a, b in zip(rings[:-1], rings[1:], strict=True):
+    for a, b in itertools.pairwise(rings):
         t1 = np.column_stack([a, b, b[nxt]])
         t2 = np.column_stack([a, b[nxt], a[nxt]])
         for t in (t1, t2):
@@ -126,8 +127,14 @@ def nozzle_mesh(geometry: NozzleGeometry, segments: int = 720):  # -> open3d Tri
     return mesh
 
 
-def _cast(scene, u: FloatArray, geometry: NozzleGeometry, rng: np.random.Generator,
-          spacing_mm: float, crop_length_mm: float) -> FloatArray:
+def _cast(
+    scene,
+    u: FloatArray,
+    geometry: NozzleGeometry,
+    rng: np.random.Generator,
+    spacing_mm: float,
+    crop_length_mm: float,
+) -> FloatArray:
     """Hit points (TCP frame) of parallel rays along unit ``u``, uniform over the tip."""
     import open3d as o3d
 
@@ -346,7 +353,9 @@ def write_nozzle_set(nset: NozzleSet, folder: Path, convention: str = "fanuc_wpr
     written = []
     for i, scan in enumerate(nset.scans):
         written.append(write_bytes(folder / f"nozzle_{i:02d}.ply", ply_bytes(scan)))
-    written.append(write_text(folder / "nozzle_poses.csv", poses_csv(nset.flange_poses, convention)))
+    written.append(
+        write_text(folder / "nozzle_poses.csv", poses_csv(nset.flange_poses, convention))
+    )
     written.append(write_text(folder / "touch_poses.csv", poses_csv(nset.touch_poses, convention)))
     truth = {
         "schema": "gluekit.nozzle_truth/1",

@@ -1,0 +1,376 @@
+"""``gluekit calibrate``: TCP (4-point) and tracker→robot (nozzle scans + SVD) calibration.
+
+::
+
+    gluekit calibrate tcp POSES.csv -o flange_from_tcp.yaml
+    gluekit calibrate nozzle SCAN1.ply SCAN2.ply ... --poses POSES.csv --tcp tcp.yaml \\
+        -o robot_from_tracker.yaml [--touch TOUCH.csv --refine --tcp-out tcp_refined.yaml]
+
+POSES.csv holds one flange pose per row as the controller reports it, after a header
+that names the convention: ``x,y,z,w,p,r`` (FANUC, R = Rz(r)·Ry(p)·Rx(w)), ``x,y,z,a,b,c``
+(KUKA, R = Rz(a)·Ry(b)·Rx(c)), or the 16 columns ``m00..m33`` of the 4×4; mm and
+degrees. ``nozzle`` takes one scan per row, in order: ``nozzle_circle`` fits each
+end-face centre (tracker frame), the TCP maps each flange pose to the same point in
+the robot frame, and ``tracker_svd`` solves ``robot_from_tracker``. ``--refine`` then
+runs the joint least squares (``refine``) over the scans and, with ``--touch``, the
+4-point poses as well.
+
+Output files follow docs/architecture.md ("Calibration files"): the 4×4 (mm), one
+residual per input, rms, the inputs' sha256, date and versions; ``details`` holds
+the rest (condition number, outliers, per-scan fits, refine movement).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime as dt
+import hashlib
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from gluekit import __version__
+from gluekit.atomic import write_text
+from gluekit.errors import GluekitError, InputError
+from gluekit.plugin import Plugin, RunContext
+from gluekit.rotations import rotation_from_fanuc_wpr_deg, rotation_from_kuka_abc_deg
+
+FANUC_HEADER = ("x", "y", "z", "w", "p", "r")
+KUKA_HEADER = ("x", "y", "z", "a", "b", "c")
+MATRIX_HEADER = tuple(f"m{i}{j}" for i in range(4) for j in range(4))
+
+
+def _plugin(kind: str, name: str) -> Plugin:
+    """The plugin from the registry (entry points)."""
+    from gluekit.registry import get_plugin
+
+    return get_plugin(kind, name)
+
+
+def _run(kind: str, name: str, inputs: Any, ctx: RunContext, **params: Any) -> Any:
+    plugin = _plugin(kind, name)
+    ctx.stage = f"{kind}.{name}"
+    return plugin.run(inputs, plugin.params(**params), ctx)
+
+
+def read_poses_csv(path: Path) -> tuple[np.ndarray, str]:
+    """(N, 4, 4) ``robot_from_flange`` from a poses CSV and its convention name.
+
+    Conventions: ``fanuc_wpr``, ``kuka_abc``, ``matrix`` (see the module docstring).
+    """
+    path = Path(path)
+    try:
+        rows = [r for r in csv.reader(path.read_text(encoding="utf-8").splitlines()) if r]
+    except (OSError, UnicodeDecodeError) as err:
+        raise InputError(f"{path}: cannot read the poses CSV: {err}") from err
+    if not rows:
+        raise InputError(f"{path}: empty poses CSV; expected a header such as x,y,z,w,p,r")
+    header = tuple(c.strip().lower() for c in rows[0])
+    kinds = {FANUC_HEADER: "fanuc_wpr", KUKA_HEADER: "kuka_abc", MATRIX_HEADER: "matrix"}
+    if header not in kinds:
+        raise InputError(
+            f"{path}: line 1: header {','.join(header)!r} is none of 'x,y,z,w,p,r' (FANUC), "
+            "'x,y,z,a,b,c' (KUKA) or 'm00,...,m33' (4x4)"
+        )
+    convention = kinds[header]
+    poses = []
+    for line, row in enumerate(rows[1:], start=2):
+        try:
+            vals = [float(v) for v in row]
+        except ValueError as err:
+            raise InputError(f"{path}: line {line}: not a number: {err}") from err
+        if len(vals) != len(header) or not np.all(np.isfinite(vals)):
+            raise InputError(
+                f"{path}: line {line}: expected {len(header)} finite numbers, got {row!r}"
+            )
+        poses.append(_pose(vals, convention))
+    if not poses:
+        raise InputError(f"{path}: no poses after the header")
+    return np.array(poses), convention
+
+
+def _pose(vals: list[float], convention: str) -> np.ndarray:
+    if convention == "matrix":
+        return np.asarray(vals, dtype=float).reshape(4, 4)
+    out = np.eye(4)
+    if convention == "fanuc_wpr":
+        out[:3, :3] = rotation_from_fanuc_wpr_deg(*vals[3:])
+    else:
+        out[:3, :3] = rotation_from_kuka_abc_deg(*vals[3:])
+    out[:3, 3] = vals[:3]
+    return out
+
+
+def read_calibration(path: Path, key: str) -> np.ndarray:
+    """The 4×4 under ``key`` in a calibration YAML file."""
+    try:
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+        mat = np.asarray(data[key], dtype=float)
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as err:
+        raise InputError(f"{path}: expected a calibration file with key {key!r}: {err}") from err
+    if mat.shape != (4, 4):
+        raise InputError(f"{path}: {key} must be a 4x4 matrix, got shape {mat.shape}")
+    return mat
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _plain(value: Any) -> Any:
+    """numpy values → plain Python (for YAML)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.bool_ | bool):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating | float):
+        return round(float(value), 9)
+    return value
+
+
+def write_calibration(
+    out: Path,
+    kind: str,
+    matrix: np.ndarray,
+    residuals: Any,
+    rms: float,
+    inputs: list[Path],
+    details: dict[str, Any],
+) -> Path:
+    """Write a calibration YAML (docs/architecture.md) atomically; paths relative to it."""
+    out = Path(out)
+    doc = {
+        "gluekit": 1,
+        "kind": kind,
+        kind: _plain(np.asarray(matrix)),
+        "residuals_mm": _plain(np.asarray(residuals)),
+        "rms_mm": _plain(rms),
+        "inputs": [
+            {"path": os.path.relpath(p.resolve(), out.resolve().parent), "sha256": _sha256(p)}
+            for p in inputs
+        ],
+        "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "versions": {"gluekit": __version__, "numpy": np.__version__},
+        "details": _plain(details),
+    }
+    return write_text(out, yaml.safe_dump(doc, sort_keys=False, width=100, default_flow_style=None))
+
+
+def _say(text: str) -> None:
+    sys.stdout.write(text + "\n")
+
+
+def cmd_tcp(args: argparse.Namespace) -> int:
+    """``calibrate tcp``: 4-point TCP from a poses CSV."""
+    poses, convention = read_poses_csv(args.poses)
+    ctx = RunContext()
+    res = _run("calibrator", "tcp4", {"flange_poses": poses}, ctx, max_condition=args.max_condition)
+    details = {
+        "method": "tcp4 (paper Eq. 2-5)",
+        "convention": convention,
+        "point_in_robot": res["point_in_robot"],
+        "condition_number": res["condition_number"],
+        "warnings": res["warnings"],
+    }
+    write_calibration(
+        args.output,
+        "flange_from_tcp",
+        res["flange_from_tcp"],
+        res["residuals_mm"],
+        res["rms_mm"],
+        [args.poses],
+        details,
+    )
+    t = res["flange_from_tcp"][:3, 3]
+    _say(
+        f"flange_from_tcp: t = ({t[0]:.3f}, {t[1]:.3f}, {t[2]:.3f}) mm from {len(poses)} "
+        f"poses; rms {res['rms_mm']:.4f} mm, condition {res['condition_number']:.2f}"
+    )
+    for w in res["warnings"]:
+        _say(f"warning: {w}")
+    _say(f"wrote {args.output}")
+    return 0
+
+
+def _fit_scans(scans: list[Path], ctx: RunContext, args: argparse.Namespace) -> list[dict]:
+    loader = _plugin("loader", "ply")
+    fits = []
+    for path in scans:
+        ctx.stage = "loader.ply"
+        cloud = loader.run(path, loader.params(), ctx)
+        fit = _run(
+            "calibrator",
+            "nozzle_circle",
+            {"cloud": cloud, "name": str(path)},
+            ctx,
+            **({"face_diameter_mm": args.face_diameter} if args.face_diameter else {}),
+        )
+        fits.append(fit)
+    return fits
+
+
+def _scan_details(scans: list[Path], fits: list[dict]) -> list[dict[str, Any]]:
+    keys = (
+        "centre_in_tracker",
+        "axis_in_tracker",
+        "diameter_mm",
+        "circle_rms_mm",
+        "centre_sigma_mm",
+        "arc_coverage_deg",
+    )
+    return [{"scan": p.name, **{k: f[k] for k in keys}} for p, f in zip(scans, fits, strict=True)]
+
+
+def cmd_nozzle(args: argparse.Namespace) -> int:
+    """``calibrate nozzle``: robot_from_tracker from nozzle scans, poses and the TCP."""
+    poses, convention = read_poses_csv(args.poses)
+    if len(poses) != len(args.scans):
+        raise InputError(
+            f"{args.poses}: {len(poses)} poses but {len(args.scans)} scans were given; "
+            "give one scan per row, in order"
+        )
+    tcp = read_calibration(args.tcp, "flange_from_tcp")
+    ctx = RunContext()
+    fits = _fit_scans(args.scans, ctx, args)
+    centres = np.array([f["centre_in_tracker"] for f in fits])
+    tips = poses[:, :3, :3] @ tcp[:3, 3] + poses[:, :3, 3]
+    svd = _run(
+        "calibrator", "tracker_svd", {"points_in_tracker": centres, "points_in_robot": tips}, ctx
+    )
+    result, residuals, rms = svd["robot_from_tracker"], svd["residuals_mm"], svd["rms_mm"]
+    inputs = [*args.scans, args.poses, args.tcp]
+    details: dict[str, Any] = {
+        "method": "nozzle_circle + tracker_svd (paper Eq. 6-12)",
+        "convention": convention,
+        "outliers": svd["outliers"],
+        "spread_mm": svd["spread_mm"],
+        "scans": _scan_details(args.scans, fits),
+    }
+    if args.refine:
+        result, residuals, rms = _refine(args, poses, centres, tcp, svd, ctx, details, inputs)
+    details["warnings"] = [m.text for m in ctx.messages if m.level == "warning"]
+    write_calibration(args.output, "robot_from_tracker", result, residuals, rms, inputs, details)
+    _say(
+        f"robot_from_tracker from {len(centres)} nozzle scans: rms {rms:.4f} mm, "
+        f"max {np.max(residuals):.4f} mm, outliers {svd['outliers'] or 'none'}"
+    )
+    for w in details["warnings"]:
+        _say(f"warning: {w}")
+    _say(f"wrote {args.output}")
+    return 0
+
+
+def _refine(
+    args: argparse.Namespace,
+    poses: np.ndarray,
+    centres: np.ndarray,
+    tcp: np.ndarray,
+    svd: dict,
+    ctx: RunContext,
+    details: dict,
+    inputs: list[Path],
+) -> tuple[np.ndarray, np.ndarray, float]:
+    inp: dict[str, Any] = {
+        "flange_poses": poses,
+        "points_in_tracker": centres,
+        "flange_from_tcp": tcp,
+        "used": svd["used"],
+        "robot_from_tracker": svd["robot_from_tracker"],
+    }
+    if args.touch:
+        inp["touch_poses"] = read_poses_csv(args.touch)[0]
+        inputs.append(args.touch)
+    ref = _run("calibrator", "refine", inp, ctx)
+    details["refine"] = {
+        "moved": ref["moved"],
+        "sigma": ref["sigma"],
+        "flange_from_tcp": ref["flange_from_tcp"],
+        "touch_residuals_mm": ref["touch_residuals_mm"],
+    }
+    _say("refine moved: " + ", ".join(f"{k} {v:.4f}" for k, v in ref["moved"].items()))
+    if args.tcp_out:
+        res = np.concatenate([ref["residuals_mm"][svd["used"]], ref["touch_residuals_mm"]])
+        info = {
+            "method": "refine (joint least squares of TCP and robot_from_tracker)",
+            "residuals": "nozzle scans used, then touch poses",
+            "moved": ref["moved"],
+            "sigma": ref["sigma"],
+        }
+        write_calibration(
+            args.tcp_out,
+            "flange_from_tcp",
+            ref["flange_from_tcp"],
+            res,
+            float(np.sqrt(np.mean(res**2))),
+            inputs,
+            info,
+        )
+        _say(f"wrote {args.tcp_out}")
+    return ref["robot_from_tracker"], ref["residuals_mm"], ref["rms_mm"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``gluekit calibrate`` argument parser."""
+    p = argparse.ArgumentParser(
+        prog="gluekit calibrate",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("tcp", help="4-point TCP from flange poses touching one point")
+    t.add_argument("poses", type=Path, help="CSV: x,y,z,w,p,r | x,y,z,a,b,c | m00..m33")
+    t.add_argument("-o", "--output", type=Path, required=True, help="flange_from_tcp YAML")
+    t.add_argument(
+        "--max-condition", type=float, default=20.0, help="warn above this condition number"
+    )
+    n = sub.add_parser("nozzle", help="robot_from_tracker from nozzle scans at flange poses")
+    n.add_argument("scans", type=Path, nargs="+", help="nozzle scans (PLY), one per pose")
+    n.add_argument("--poses", type=Path, required=True, help="flange poses CSV, one per scan")
+    n.add_argument("--tcp", type=Path, required=True, help="flange_from_tcp YAML")
+    n.add_argument("-o", "--output", type=Path, required=True, help="robot_from_tracker YAML")
+    n.add_argument(
+        "--face-diameter",
+        type=float,
+        default=None,
+        help="nominal end-face diameter (mm); others are refused",
+    )
+    n.add_argument(
+        "--refine",
+        action="store_true",
+        help="joint least squares of TCP and robot_from_tracker (casadi)",
+    )
+    n.add_argument(
+        "--touch", type=Path, default=None, help="with --refine: the 4-point touch poses CSV"
+    )
+    n.add_argument(
+        "--tcp-out",
+        type=Path,
+        default=None,
+        help="with --refine: write the refined flange_from_tcp here",
+    )
+    return p
+
+
+def main(argv: list[str]) -> int:
+    """Entry point of ``gluekit calibrate``; returns the exit code (1 on failure)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as err:
+        return int(err.code or 0)
+    try:
+        return cmd_tcp(args) if args.command == "tcp" else cmd_nozzle(args)
+    except GluekitError as err:
+        sys.stderr.write(f"gluekit calibrate {args.command}: {err}\n")
+        return 1
