@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from conftest import write_ply  # noqa: E402
+from conftest import write_ply
 
-from gluekit.api import RunContext  # noqa: E402
-from gluekit.registry import get_plugin  # noqa: E402
+from gluekit.api import RunContext
+from gluekit.registry import get_plugin
 
 
 def panel_points(n: int, seed: int = 0) -> np.ndarray:

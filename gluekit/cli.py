@@ -64,6 +64,16 @@ def _parser() -> argparse.ArgumentParser:
         help="override a recipe parameter for every scan",
     )
     b.add_argument("--force", action="store_true", help="redo scans already done")
+    b.add_argument(
+        "-j", "--jobs", type=int, default=1, metavar="N", help="run N scans in local processes"
+    )
+    b.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run scans on a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786 "
+        "(workers must see the scan and output folders at the same paths)",
+    )
+    b.add_argument("--ledger", type=Path, help="SQLite ledger (default OUT/ledger.sqlite)")
 
     c = sub.add_parser("check", help="validate recipes (and a cell) without reading scans")
     c.add_argument("recipes", type=Path, nargs="+", help="recipe YAML files")
@@ -173,24 +183,32 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_batch(args: argparse.Namespace) -> int:
     from gluekit.batch import run_batch
 
-    summary = run_batch(
-        args.folder,
-        args.out,
-        args.recipe,
-        args.cell,
-        args.overrides,
-        args.force,
-        log=lambda line: print(line, flush=True),
-    )
-    counts = ", ".join(f"{n} {s}" for s, n in sorted(summary.counts.items())) or "no scans"
-    print(f"batch: {counts} in {summary.seconds:.1f} s")
-    slow = sorted(
-        (r for r in summary.rows if r.get("timings_s")),
-        key=lambda r: -r["timings_s"].get("total", 0),
-    )[:3]
-    for r in slow:
-        print(f"  slowest: {r['scan_id']} {r['timings_s']['total']:.1f} s")
+    if args.jobs < 1:
+        print(f"error: --jobs must be at least 1, got {args.jobs}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        summary = run_batch(
+            args.folder,
+            args.out,
+            args.recipe,
+            args.cell,
+            args.overrides,
+            args.force,
+            log=lambda line: print(line, flush=True),
+            jobs=args.jobs,
+            scheduler=args.scheduler,
+            ledger_path=args.ledger,
+        )
+    except (OSError, TimeoutError) as err:  # e.g. no Dask scheduler at that address
+        print(f"error: the batch could not run: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    order = ("released", "held", "failed", "skipped")
+    counts = ", ".join(f"{summary.counts.get(s, 0)} {s}" for s in order)
+    print(f"batch: {counts} ({summary.unchanged} unchanged) in {summary.seconds:.1f} s")
+    for sid, secs in summary.slowest(3):
+        print(f"  slowest: {sid} {secs:.1f} s")
     print(f"index: {summary.index}")
+    print(f"ledger: {summary.ledger}")
     return EXIT_OK if set(summary.counts) <= {"released"} else EXIT_HELD
 
 

@@ -6,7 +6,10 @@ point counts and messages, and writes every output atomically. A stage the
 recipe leaves out is skipped and said so in ``result.json``. A stage that
 raises ends the scan as ``failed`` with the reason; other scans of a batch
 go on. ``result.json`` is written last, so its presence means the scan's
-outputs are complete.
+outputs are complete; the folder is built in a staging folder and renamed
+into place (``gluekit.staging``), so a crash or a full disk never leaves half
+of one. The scan is hashed before and after loading: a file that changed
+while it was read (still being copied) fails with that reason.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from gluekit import staging
 from gluekit.atomic import write_text
 from gluekit.errors import GluekitError, InputError, StageError
 from gluekit.plugin import Message, RunContext, ScanState
@@ -87,6 +91,7 @@ class _Run:
             logger=self.logger,
         )
         self.state = ScanState(scan_path=scan)
+        self.sha = ""
 
     def stage(
         self,
@@ -135,6 +140,20 @@ def _check_extent(cloud: Cloud, recipe: Recipe) -> None:
         )
 
 
+def _check_unchanged(run: _Run, err: Exception | None) -> None:
+    """InputError when the scan's bytes differ from those hashed before loading."""
+    try:
+        after = _fingerprint(run.scan)
+    except OSError:
+        after = "(unreadable)"
+    if after != run.sha:
+        raise InputError(
+            f"{run.scan}: the scan changed while it was being read (sha256 {run.sha[:12]}… "
+            f"before, {after[:12]}… after); is it still being copied? Rerun the batch when "
+            f"the file is complete"
+        ) from err
+
+
 def _pipeline(run: _Run) -> None:
     """Load → filters → extract → fit → frames → process → post → checks → upload."""
     r, ctx, st = run.recipe, run.ctx, run.state
@@ -142,7 +161,12 @@ def _pipeline(run: _Run) -> None:
     if load is None:
         name = _loader_for(run.scan, run.registry)
         load = StageSpec("loader", name, run.registry.get("loader", name).params(), key="load")
-    cloud = run.stage("load", load, lambda f, p: f(run.scan, p, ctx))
+    try:
+        cloud = run.stage("load", load, lambda f, p: f(run.scan, p, ctx))
+    except Exception as err:  # a half-copied file reads as corrupt: say what really happened
+        _check_unchanged(run, err)
+        raise
+    _check_unchanged(run, None)
     if r.units == "m":
         cloud = Cloud(
             cloud.points * 1000.0,
@@ -368,42 +392,93 @@ def _reports(run: _Run) -> None:
 
 
 def run_scan(
-    scan: Path, recipe: Recipe, cell: Cell | None, out_root: Path, registry: Registry | None = None
+    scan: Path,
+    recipe: Recipe,
+    cell: Cell | None,
+    out_root: Path,
+    registry: Registry | None = None,
+    *,
+    scan_id: str | None = None,
 ) -> dict[str, Any]:
-    """Process one scan; returns the result dict also written to ``result.json``.
+    """Process one scan into ``out_root/<scan-id>/``; returns the result dict of ``result.json``.
 
     Never raises for a bad scan or a failing plugin: those end as ``failed``
-    with the reason in ``reasons`` and ``messages``.
+    with the reason in ``reasons`` and ``messages``. The folder is written in
+    a staging folder and renamed into place when complete (``gluekit.staging``),
+    so it is never half written; when the disk is full the previous folder
+    stays and the returned result (not written) says so, with ``"retry": True``.
+    ``scan_id`` overrides the folder name (the batch's unique, sanitised id).
     """
     scan = Path(scan)
-    out_dir = Path(out_root) / scan_id_for(scan)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    final = Path(out_root) / (scan_id or scan_id_for(scan))
+    out_dir = staging.new_stage(Path(out_root), final.name)
     run = _Run(scan, recipe, cell, out_dir, registry or get_registry())
     t0 = time.perf_counter()
     failed = None
-    sha = ""
+    disk_error: OSError | None = None
     try:
-        sha = sha256_file(scan) if scan.is_file() else _sha256_dir(scan)
+        run.sha = _fingerprint(scan)
         if cell is not None and "robot_from_tracker" not in run.ctx.calibration:
             run.ctx.warn("the cell names no robot_from_tracker calibration: using identity")
         _pipeline(run)
     except GluekitError as err:
         failed = f"{run.ctx.stage or 'load'}: {err}"
     except Exception as err:  # a plugin bug: fail this scan, keep the traceback in the log
-        failed = f"{run.ctx.stage or 'load'}: plugin raised {type(err).__name__}: {err}"
+        failed = f"{run.ctx.stage or 'load'}: {_describe(err)}"
         run.logger.error("unexpected error:\n%s", traceback.format_exc())
+        if isinstance(err, OSError) and staging.is_disk_error(err):
+            disk_error = err
     if failed:
         run.ctx.messages.append(Message("error", run.ctx.stage or "load", failed))
         run.logger.error("%s", failed)
-    run.state.result = _result(run, sha, failed, time.perf_counter() - t0)
+    run.state.result = _result(run, run.sha, failed, time.perf_counter() - t0)
     _reports(run)
-    result = _result(run, sha, failed, time.perf_counter() - t0)
-    run.handler.flush()
-    write_text(out_dir / "log.txt", run.log_path.read_text(encoding="utf-8"))
-    result["outputs"] = sorted({*result["outputs"], "log.txt", "result.json"})
-    write_result(out_dir / "result.json", result)
-    run.close()
+    result = _result(run, run.sha, failed, time.perf_counter() - t0)
+    try:
+        if disk_error is not None:  # keep nothing of a run that could not write everything
+            raise disk_error
+        run.handler.flush()
+        write_text(out_dir / "log.txt", run.log_path.read_text(encoding="utf-8"))
+        result["outputs"] = sorted({*result["outputs"], "log.txt", "result.json"})
+        write_result(out_dir / "result.json", result)
+        staging.publish(out_dir, final)
+    except OSError as err:
+        staging.discard(out_dir)
+        result = _unwritten(result, final, err)
+    finally:
+        run.close()
     return result
+
+
+def _describe(err: Exception) -> str:
+    """A failed stage's reason for an unexpected exception."""
+    if staging.is_disk_error(err):
+        return f"cannot write output: {err}"
+    if isinstance(err, OSError) and err.filename:
+        return f"cannot read {err.filename}: {err.strerror or err}"
+    return f"plugin raised {type(err).__name__}: {err}"
+
+
+def _unwritten(result: dict[str, Any], final: Path, err: OSError) -> dict[str, Any]:
+    """The result of a run whose outputs could not be written (full or failing disk)."""
+    why = (
+        f"could not write the outputs to {final}: {err.strerror or err}; "
+        "nothing of this run was kept (an earlier output folder, if any, is unchanged)"
+    )
+    return {
+        **result,
+        "status": "failed",
+        "reasons": [why],
+        "messages": [*result["messages"], {"level": "error", "stage": "write", "text": why}],
+        "programs": [],
+        "outputs": [],
+        "retry": True,
+    }
+
+
+def _fingerprint(scan: Path) -> str:
+    """sha256 of a scan file or bag folder."""
+    return sha256_file(scan) if scan.is_file() else _sha256_dir(scan)
 
 
 def _sha256_dir(folder: Path) -> str:

@@ -1,0 +1,274 @@
+"""The batch parent's loop: resume check, submit, record, progress, summary, index.
+
+The parent is the ledger's one writer. For each planned scan it decides
+skip (no recipe), unchanged (ledger or ``result.json`` shows a final run
+from the same inputs and the output folder is intact) or run; runs go to the
+executor and each finished one is recorded in the ledger as it arrives, so
+a batch killed at any moment and started again redoes only what was not
+recorded as finished.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import sys
+import time
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from gluekit import staging
+from gluekit.atomic import write_text
+from gluekit.batch import BatchItem, BatchSummary, assign_ids
+from gluekit.executors import Executor
+from gluekit.ledger import Ledger, utc_now
+from gluekit.orchestrator import _fingerprint
+from gluekit.recipe import Cell, Recipe
+from gluekit.registry import Registry
+from gluekit.result import versions
+from gluekit.worker import Task, cached_recipe, work
+
+BATCH_LOG = "batch.log"
+
+
+def _load_result(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _is_retry(result: dict[str, Any]) -> bool:
+    """A transient failure (disk, lost worker): redo it next time even if nothing changed."""
+    text = " ".join(result.get("reasons") or [])
+    return bool(result.get("retry")) or "cannot write output:" in text
+
+
+class BatchRun:
+    """State of one batch in the parent process."""
+
+    def __init__(
+        self,
+        folder: Path,
+        out: Path,
+        cell: Cell | None,
+        overrides: list[str],
+        force: bool,
+        registry: Registry,
+        ledger: Ledger,
+    ) -> None:
+        self.folder, self.out, self.cell = folder, out, cell
+        self.overrides, self.force = overrides, force
+        self.registry, self.ledger = registry, ledger
+        self.version = versions().get("gluekit")
+        self.log: Any = None
+        self.progress: bool | None = None
+        self.summary = BatchSummary(ledger=ledger.path)
+        self._recipes: dict[Path, Recipe | None] = {}
+        self._done = 0
+        self._total = 0
+        self._log_fh: Any = None
+
+    # -- output -------------------------------------------------------------------------
+
+    def say(self, line: str) -> None:
+        """One log line: to ``OUT/batch.log``, and to ``log`` unless a bar is drawn."""
+        stamp = utc_now()
+        if self._log_fh is not None:
+            try:
+                self._log_fh.write(f"{stamp} {line}\n")
+                self._log_fh.flush()
+            except OSError:
+                self._log_fh = None
+        if self.log is not None and not self._bar():
+            self.log(line)
+
+    def _bar(self) -> bool:
+        return bool(self.progress if self.progress is not None else sys.stderr.isatty())
+
+    def _draw(self, name: str) -> None:
+        if not self._bar():
+            return
+        width, n = 30, max(self._total, 1)
+        filled = int(width * self._done / n)
+        c = self.summary.counts
+        tally = " ".join(f"{k[0]}{c.get(k, 0)}" for k in ("released", "held", "failed"))
+        sys.stderr.write(
+            f"\r[{'#' * filled}{'.' * (width - filled)}] {self._done}/{self._total} "
+            f"{tally} {name[:30]:30}"
+        )
+        if self._done >= self._total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    def _row(self, row: dict[str, Any]) -> None:
+        self.summary.rows.append(row)
+        status = str(row.get("status"))
+        self.summary.counts[status] = self.summary.counts.get(status, 0) + 1
+        self._done += 1
+        note = " (unchanged)" if row.get("resumed") else ""
+        reasons = "; ".join(str(r).splitlines()[0] for r in row.get("reasons") or [] if r)
+        self.say(f"{status:9} {row.get('scan_id')}{note}: {reasons}".rstrip(": "))
+        self._draw(str(row.get("scan_id")))
+
+    # -- decisions ----------------------------------------------------------------------
+
+    def _recipe(self, path: Path) -> Recipe | None:
+        if path not in self._recipes:
+            try:
+                self._recipes[path] = cached_recipe(path, tuple(self.overrides), self.registry)
+            except Exception:  # the worker reports the problem in the scan's result.json
+                self._recipes[path] = None
+        return self._recipes[path]
+
+    def _unchanged(self, item: BatchItem, sid: str) -> dict[str, Any] | None:
+        """The stored result when a final run from the same inputs is intact, else None."""
+        recipe = self._recipe(item.recipe_path) if item.recipe_path else None
+        if self.force or recipe is None:
+            return None
+        old = _load_result(self.out / sid / "result.json")
+        if old is None:
+            return None
+        try:
+            sha = _fingerprint(item.scan)
+        except Exception:  # unreadable now: the run will say why
+            return None
+        if (old.get("scan") or {}).get("sha256") != sha:
+            return None
+        cell_sha = self.cell.sha256 if self.cell else None
+        if self.ledger.done(item.rel, sha, recipe.sha256, cell_sha, self.version) is not None:
+            return old
+        same = (
+            (old.get("recipe") or {}).get("sha256") == recipe.sha256
+            and (old.get("cell") or {}).get("sha256") == cell_sha
+            and (old.get("versions") or {}).get("gluekit") == self.version
+            and not _is_retry(old)
+        )
+        if same:  # finished and published, but the batch died before recording it
+            self.ledger.record(item.rel, old, started=utc_now())
+            return old
+        return None
+
+    def _record(self, rel: str, result: dict[str, Any], started: str) -> None:
+        try:
+            self.ledger.record(rel, result, started, retry=_is_retry(result))
+        except sqlite3.Error as err:  # e.g. the disk is full: the scan is redone next time
+            self.say(f"ledger: could not record {result.get('scan_id')}: {err}")
+
+    def _task(self, item: BatchItem, sid: str) -> Task:
+        return Task(
+            rel=item.rel,
+            scan=str(item.scan),
+            scan_id=sid,
+            recipe=str(item.recipe_path),
+            out=str(self.out),
+            cell=str(self.cell.path) if self.cell else None,
+            overrides=tuple(self.overrides),
+        )
+
+    # -- the loop -----------------------------------------------------------------------
+
+    def go(self, items: list[BatchItem], executor: Executor, inline: bool) -> BatchSummary:
+        """Run the batch; returns the summary (index and batch.json written)."""
+        t0 = time.perf_counter()
+        staging.clean_stale(self.out)
+        try:
+            self._log_fh = (self.out / BATCH_LOG).open("a", encoding="utf-8")
+        except OSError:
+            self._log_fh = None
+        self.ledger.begin_batch(self.folder, self.out)
+        ids = assign_ids(items, self.ledger)
+        self._total = len(items)
+        self.say(f"batch: {len(items)} scan(s) under {self.folder} → {self.out}")
+        tasks, started = self._triage(items, ids)
+        fn = partial(work, registry=self.registry) if inline else work
+        self.say(f"running {len(tasks)} scan(s) on {executor.workers} worker(s)")
+        for task, result, err in executor.run(fn, tasks):
+            if err is not None:
+                result = {**self._lost(task, err), "retry": True}
+            self._record(task.rel, result, started[task.rel])
+            self._row({**result, "dir": task.scan_id, "resumed": False, "rel": task.rel})
+        self.summary.seconds = time.perf_counter() - t0
+        self.ledger.end_batch(self.summary.counts)
+        self.summary.index = self._write_index()
+        if self._log_fh is not None:
+            self._log_fh.close()
+        return self.summary
+
+    def _triage(self, items: list[BatchItem], ids: dict[str, str]) -> tuple[list[Task], dict]:
+        tasks: list[Task] = []
+        started: dict[str, str] = {}
+        for item in items:
+            sid = ids[item.rel]
+            if item.recipe_path is None:
+                self._row(
+                    {
+                        "scan_id": sid,
+                        "scan": {"path": str(item.scan)},
+                        "status": "skipped",
+                        "reasons": [item.skip_reason],
+                        "dir": sid,
+                        "rel": item.rel,
+                    }
+                )
+                continue
+            old = self._unchanged(item, sid)
+            if old is not None:
+                self.summary.unchanged += 1
+                self._row({**old, "dir": sid, "resumed": True, "rel": item.rel})
+                continue
+            tasks.append(self._task(item, sid))
+            started[item.rel] = utc_now()
+        return tasks, started
+
+    def _lost(self, task: Task, err: BaseException) -> dict[str, Any]:
+        from gluekit.worker import failure_result
+
+        why = (
+            f"the worker running this scan was lost ({type(err).__name__}: {err}); "
+            "it is redone next time"
+        )
+        return failure_result(task, why, stage="run")
+
+    def _write_index(self) -> Path:
+        rows = self.summary.rows
+        history: dict[str, list[dict[str, Any]]] = {}
+        for row in rows:
+            name = (row.get("recipe") or {}).get("name")
+            if name:
+                if name not in history:
+                    history[name] = self.ledger.history(str(name))
+                row["history"] = history[name]
+        counts = self.summary.counts
+        data = {
+            "schema": "gluekit.batch/1",
+            "counts": counts,
+            "unchanged": self.summary.unchanged,
+            "seconds": round(self.summary.seconds, 3),
+            "ledger": str(self.ledger.path),
+            "scans": [
+                {k: r.get(k) for k in ("scan_id", "status", "reasons", "dir", "rel", "resumed")}
+                for r in rows
+            ],
+        }
+        try:
+            write_text(self.out / "batch.json", json.dumps(data, indent=1) + "\n")
+        except OSError as err:
+            self.say(f"could not write batch.json: {err}")
+        summary = {
+            **{k: counts.get(k, 0) for k in ("released", "held", "failed", "skipped")},
+            "batch_time_s": self.summary.seconds,
+            "unchanged": self.summary.unchanged,
+            "ledger": self.ledger.path.name,
+        }
+        try:
+            from gluekit.index_html import write_index
+        except ImportError:
+            return self.out / "batch.json"
+        try:
+            return write_index(self.out, rows, summary)
+        except Exception as err:  # a full disk or a bug in the page: the batch.json stays
+            self.say(f"could not write index.html: {type(err).__name__}: {err}")
+            return self.out / "batch.json"

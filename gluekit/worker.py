@@ -1,0 +1,133 @@
+"""One batch task, as a worker process (local or Dask) runs it.
+
+A ``Task`` is plain, picklable data; ``work(task)`` loads the recipe and
+cell (cached per process while their files are unchanged), runs the scan
+with ``run_scan`` into ``OUT/<scan-id>/`` and returns the result dict. It
+never raises: a recipe that no longer validates, or anything unexpected,
+becomes a ``failed`` result written like any other (when the disk allows).
+"""
+
+from __future__ import annotations
+
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gluekit import staging
+from gluekit.errors import GluekitError
+from gluekit.orchestrator import run_scan
+from gluekit.recipe import Cell, Recipe, load_cell, load_recipe
+from gluekit.registry import Registry, get_registry
+from gluekit.result import SCHEMA, versions, write_result
+
+
+@dataclass(frozen=True)
+class Task:
+    """One scan to run: paths as strings so any worker can unpickle it."""
+
+    rel: str
+    scan: str
+    scan_id: str
+    recipe: str
+    out: str
+    cell: str | None = None
+    overrides: tuple[str, ...] = field(default_factory=tuple)
+
+
+_recipes: dict[tuple[Any, ...], Recipe] = {}
+_cells: dict[tuple[Any, ...], Cell] = {}
+
+
+def _stamp(path: Path) -> tuple[str, int, int]:
+    st = path.stat()
+    return str(path), st.st_mtime_ns, st.st_size
+
+
+def cached_recipe(path: Path, overrides: tuple[str, ...], registry: Registry) -> Recipe:
+    """``load_recipe`` once per process while the file is unchanged."""
+    key = (*_stamp(path), overrides, id(registry))
+    if key not in _recipes:
+        _recipes[key] = load_recipe(path, list(overrides), registry)
+    return _recipes[key]
+
+
+def cached_cell(path: Path, registry: Registry) -> Cell:
+    """``load_cell`` once per process while the file is unchanged."""
+    key = (*_stamp(path), id(registry))
+    if key not in _cells:
+        _cells[key] = load_cell(path, registry)
+    return _cells[key]
+
+
+def failure_result(task: Task, reason: str, stage: str = "recipe") -> dict[str, Any]:
+    """A schema-valid ``failed`` result for a scan that could not be run at all."""
+    return {
+        "schema": SCHEMA,
+        "scan_id": task.scan_id,
+        "status": "failed",
+        "reasons": [reason],
+        "messages": [{"level": "error", "stage": stage, "text": reason}],
+        "scan": {"path": task.scan, "sha256": "", "points": 0, "points_filtered": 0},
+        "recipe": {"name": Path(task.recipe).stem, "path": task.recipe, "sha256": None},
+        "cell": None,
+        "calibration": {},
+        "versions": versions(),
+        "seams": [],
+        "programs": [],
+        "checks": [],
+        "stages": [],
+        "timings_s": {"total": 0.0},
+        "outputs": ["result.json"],
+    }
+
+
+def write_failure(task: Task, reason: str, stage: str = "recipe") -> dict[str, Any]:
+    """Write a ``failure_result`` as ``OUT/<id>/result.json`` (atomically); return it."""
+    result = failure_result(task, reason, stage)
+    stage_dir = None
+    try:
+        stage_dir = staging.new_stage(Path(task.out), task.scan_id)
+        write_result(stage_dir / "result.json", result)
+        staging.publish(stage_dir, Path(task.out) / task.scan_id)
+    except OSError as err:
+        if stage_dir is not None:
+            staging.discard(stage_dir)
+        result = {**result, "outputs": [], "retry": True}
+        result["reasons"] = [*result["reasons"], f"result.json not written: {err}"]
+    return result
+
+
+def _load(task: Task, registry: Registry) -> tuple[Recipe, Cell | None] | str:
+    """The task's recipe and cell, or the reason they cannot be used."""
+    try:
+        recipe = cached_recipe(Path(task.recipe), task.overrides, registry)
+    except OSError as err:
+        return f"recipe {task.recipe}: cannot read it: {err.strerror or err}"
+    except GluekitError as err:
+        return f"recipe {task.recipe}: {err}"
+    if task.cell is None:
+        return recipe, None
+    try:
+        return recipe, cached_cell(Path(task.cell), registry)
+    except (OSError, GluekitError) as err:  # it validated in the batch: it changed since
+        return f"cell {task.cell}: {err}"
+
+
+def work(task: Task, registry: Registry | None = None) -> dict[str, Any]:
+    """Run one task; never raises (see the module docstring)."""
+    registry = registry or get_registry()
+    loaded = _load(task, registry)
+    if isinstance(loaded, str):
+        return write_failure(task, loaded)
+    recipe, cell = loaded
+    try:
+        return run_scan(
+            Path(task.scan), recipe, cell, Path(task.out), registry, scan_id=task.scan_id
+        )
+    except OSError as err:  # e.g. no room even for the staging folder: nothing written
+        why = f"could not write the outputs to {Path(task.out) / task.scan_id}: {err}"
+        return {**failure_result(task, why, "write"), "outputs": [], "retry": True}
+    except Exception as err:  # a bug in gluekit itself: this scan fails, the batch goes on
+        detail = traceback.format_exc(limit=5)
+        return write_failure(task, f"internal error {type(err).__name__}: {err}\n{detail}", "run")
