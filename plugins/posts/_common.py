@@ -66,11 +66,16 @@ def sanitize_name(
 
 
 def program_stem(ctx: RunContext) -> str:
-    """The scan's file stem (before any suffix), or ``gluekit`` without a scan."""
+    """The scan id (the output folder's name, unique in a batch), else the scan's stem.
+
+    The batch gives two scans with one stem different ids, so their programs do
+    not overwrite each other on the controller.
+    """
+    if ctx.out_dir is not None:
+        return ctx.out_dir.name or "gluekit"
     if ctx.scan_path is None:
         return "gluekit"
-    name = ctx.scan_path.name
-    return name.split(".")[0] or "gluekit"
+    return ctx.scan_path.name.split(".")[0] or "gluekit"
 
 
 def listing_time() -> time.struct_time:

@@ -16,7 +16,7 @@ from pydantic import ValidationError
 from gluekit.api import RunContext
 
 REPO = Path(__file__).resolve().parents[2]
-SAMPLES = sorted((REPO / "samples" / "panels").glob("*.yaml"))
+SAMPLES = sorted(p for p in (REPO / "samples" / "panels").glob("*.yaml") if p.name != "batch.yaml")
 
 
 def _tiny_spec_file(tmp_path: Path) -> Path:

@@ -3,10 +3,10 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 13220000000
+    nanoseconds: 13200000000
   files:
   - duration:
-      nanoseconds: 13220000000
+      nanoseconds: 13200000000
     message_count: 17
     path: j-cylinder-ros2.bag2.mcap
     starting_time:
