@@ -193,7 +193,8 @@ def check_folder(folder: Path) -> None:
     if not folder.is_dir():
         raise _problem(folder, "not a folder of scans (missing or not a directory)")
     try:
-        next(os.scandir(folder), None)
+        with os.scandir(folder) as entries:
+            next(entries, None)
     except OSError as err:
         raise _problem(folder, f"cannot read the folder of scans: {err.strerror}") from err
 
