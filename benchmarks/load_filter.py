@@ -46,8 +46,10 @@ def main() -> None:
         t0 = time.perf_counter()
         cloud = ply.run(path, ply.params(), ctx)
         rows.append(("load ply (binary f4)", args.points, len(cloud), time.perf_counter() - t0))
-        for name, params in (("voxel_grid", {"size_mm": 0.2}),
-                             ("radius_outlier", {"radius_mm": 1.0, "min_neighbors": 5})):
+        for name, params in (
+            ("voxel_grid", {"size_mm": 0.2}),
+            ("radius_outlier", {"radius_mm": 1.0, "min_neighbors": 5}),
+        ):
             f = get_plugin("filter", name)
             n_in = len(cloud)
             t0 = time.perf_counter()

@@ -1,1 +1,4 @@
-"""Built-in gluekit plugins, installed as ``gluekit_plugins``; one module per plugin, grouped by kind."""
+"""Built-in gluekit plugins, installed as ``gluekit_plugins``.
+
+One module per plugin, grouped by kind.
+"""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -28,7 +27,6 @@ def test_crash_mid_write_leaves_no_partial_file(tmp_path: Path) -> None:
     target = tmp_path / "out.txt"
     write_text(target, "old\n")
     code = f"""
-import os
 from gluekit.atomic import open_atomic
 with open_atomic({str(target)!r}) as fh:
     fh.write("new partial" * 1000)
