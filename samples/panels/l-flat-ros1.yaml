@@ -3,11 +3,11 @@
 gluekit: 1
 name: l-flat-ros1
 seed: 505
-skin: {shape: flat, length_mm: 190, sag_mm: 1.5}
+skin: {shape: flat, length_mm: 150, sag_mm: 1.5}
 stringers:
   - {profile: l, bow_mm: -1.2}
   - {profile: l, heel_mm: 0, bow_mm: 1.0}
-scanner: {line_pitch_mm: 2.0, point_pitch_mm: 0.5, tilts_deg: [-30, 30]}
+scanner: {line_pitch_mm: 1.5, point_pitch_mm: 0.4, tilts_deg: [-30, 30]}
 outputs: {formats: [bag1]}
 # The sample cell's tracker stays put (samples/calibration/truth.json); panels come and go.
 tracker:

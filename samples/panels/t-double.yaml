@@ -4,11 +4,11 @@
 gluekit: 1
 name: t-double
 seed: 303
-skin: {shape: double, hoop_radius_mm: 2200, axial_radius_mm: 6000, length_mm: 190, twist_rad: 0.005}
+skin: {shape: double, hoop_radius_mm: 2200, axial_radius_mm: 6000, length_mm: 150, twist_rad: 0.005}
 stringers:
   - {profile: t, bow_mm: 2.0, web_height_mm: 25, fillet_radius_mm: 0.5}
   - {profile: t, bow_mm: -0.8, foot_width_mm: 18, fillet_radius_mm: 0.5}
-scanner: {line_pitch_mm: 2.0, point_pitch_mm: 0.5, tilts_deg: [-30, 30]}
+scanner: {line_pitch_mm: 1.5, point_pitch_mm: 0.4, tilts_deg: [-30, 30]}
 outputs: {formats: [ply]}
 # The sample cell's tracker stays put (samples/calibration/truth.json); panels come and go.
 tracker:

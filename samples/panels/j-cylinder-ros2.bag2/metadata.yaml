@@ -3,15 +3,15 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 13200000000
+    nanoseconds: 12000000000
   files:
   - duration:
-      nanoseconds: 13200000000
-    message_count: 17
+      nanoseconds: 12000000000
+    message_count: 20
     path: j-cylinder-ros2.bag2.mcap
     starting_time:
       nanoseconds_since_epoch: 1700000000000000000
-  message_count: 17
+  message_count: 20
   relative_file_paths:
   - j-cylinder-ros2.bag2.mcap
   ros_distro: rosbags
@@ -19,7 +19,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 1700000000000000000
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 16
+  - message_count: 19
     topic_metadata:
       name: /scan/points
       offered_qos_profiles: []
