@@ -1,0 +1,206 @@
+"""Seam accuracy benchmark: corner + bspline (and the seed paper's recipe) on simulated panels.
+
+For every profile (Z, L, T, J, hat) on flat, cylindrical (hoop radius 1.5 m) and doubly
+curved skins, bowed, sagging and twisted, with range noise σ 20–30 µm, outliers, stray
+points, dropped stretches, sealant fillets (0.3/0.6 mm on curved skins), a random
+tracker frame, plus web variants (Z/L webs and hat walls on the skin, ±45° passes),
+the scan is filtered as the
+recipes do (radius outlier 1 mm / 5, voxel 0.2 mm), seams are extracted and fitted,
+and the fitted curves (sampled every 0.5 mm) are compared with the simulator's truth:
+
+* recall: fraction of true seam length within 0.5 mm of an output curve;
+* RMS, p95, max: distance of output samples from the nearest true seam (samples
+  within 1.5 mm of one, grouped by that seam's kind);
+* false: output length farther than 1.5 mm from every true seam.
+
+Usage: ``python benchmarks/seams.py [--quick] [--paper N] [--paper-voxel MM]``.
+The paper's recipe (iss3d + principal_curve) runs on the first N cases (default 4).
+ISS3D in open3d is very slow on dense scans (~100 s per 10⁶ points on 2 cores), so
+its filter uses a ``--paper-voxel`` grid (default 0.5 mm) instead of the paper's 0.01.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+from gluekit_plugins.extractors.corner import plugin as corner
+from gluekit_plugins.extractors.iss3d import plugin as iss3d
+from gluekit_plugins.filters.radius_outlier import plugin as radius_outlier
+from gluekit_plugins.filters.voxel_grid import plugin as voxel_grid
+from gluekit_plugins.fitters.bspline import plugin as bspline
+from gluekit_plugins.fitters.principal_curve import plugin as principal_curve
+from gluekit_plugins.sim import PanelSpec, ScannerSpec, StringerSpec, simulate_panel
+from scipy.spatial import cKDTree
+
+from gluekit.api import Cloud, RunContext
+
+
+@dataclass(frozen=True)
+class Case:
+    profile: str
+    skin: str
+    variant: str = ""
+    seed: int = 0
+
+
+def cases(quick: bool) -> list[Case]:
+    out = [
+        Case(p, s, seed=i)
+        for i, (p, s) in enumerate(
+            (p, s) for s in ("flat", "cylinder", "double") for p in ("z", "l", "t", "j", "hat")
+        )
+    ]
+    out += [
+        Case("z", "cylinder", "web", 20),
+        Case("l", "flat", "web", 21),
+        Case("hat", "double", "web", 22),
+    ]
+    return out[::3] if quick else out
+
+
+def spec_for(case: Case, length_mm: float) -> PanelSpec:
+    spec = PanelSpec.example(
+        profile=case.profile, skin=case.skin, stringers=3, length_mm=length_mm, seed=case.seed
+    )
+    sigma = (0.020, 0.025, 0.030)[case.seed % 3]
+    skin = spec.skin.model_copy(
+        update={"hoop_radius_mm": 1500.0, "sag_mm": 3.0, "twist_rad": 0.004}
+    )
+    strs = spec.stringers
+    fillet = {"flat": 0.0, "cylinder": 0.3, "double": 0.6}[case.skin]  # sealant squeeze-out
+    strs = tuple(StringerSpec(**{**s.model_dump(), "fillet_radius_mm": fillet}) for s in strs)
+    tilts = (-30.0, 30.0)
+    if case.variant == "web":  # webs or hat walls standing directly on the skin
+        key = {"z": "heel_mm", "l": "heel_mm", "hat": "foot_width_mm"}[case.profile]
+        strs = tuple(StringerSpec(**{**s.model_dump(), key: 0.0}) for s in strs)
+        tilts = (-45.0, 45.0)  # a Z web under its top flange is hidden from ±30° passes
+    scanner = ScannerSpec(
+        range_sigma_mm=sigma,
+        outlier_fraction=1e-3,
+        stray_points=50,
+        gaps_per_pass=1.5,
+        tilts_deg=tilts,
+    )
+    return spec.model_copy(update={"skin": skin, "stringers": strs, "scanner": scanner})
+
+
+def filtered(points: np.ndarray, voxel_mm: float) -> Cloud:
+    ctx = RunContext()
+    cloud = radius_outlier.run(
+        Cloud(points), radius_outlier.params(radius_mm=1.0, min_neighbors=5), ctx
+    )
+    return voxel_grid.run(cloud, voxel_grid.params(size_mm=voxel_mm), ctx)
+
+
+def polyline_dist(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Exact distance (N,) from points to a polyline (M, 3)."""
+    _, k = cKDTree(line).query(points)
+    best = np.full(len(points), np.inf)
+    for lo in (k - 1, k):
+        lo = np.clip(lo, 0, len(line) - 2)
+        a, ab = line[lo], line[lo + 1] - line[lo]
+        t = np.clip(np.sum((points - a) * ab, 1) / np.sum(ab * ab, 1), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(points - a - t[:, None] * ab, axis=1))
+    return best
+
+
+def score(curves, truth: dict) -> dict:
+    """Per kind: recall parts, distances of matched samples, false length (mm)."""
+    seams = [(t["kind"], np.array(t["points"])) for t in truth["seams"]]
+    samples = [c.sample(0.5)[2] for c in curves]
+    out: dict = defaultdict(lambda: {"true_len": 0.0, "hit_len": 0.0, "d": [], "false": 0.0})
+    for kind, line in seams:
+        seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+        w = np.r_[seg, 0.0] / 2 + np.r_[0.0, seg] / 2
+        near = np.min([polyline_dist(line, s) for s in samples], axis=0) if samples else np.inf
+        out[kind]["true_len"] += float(w.sum())
+        out[kind]["hit_len"] += float(w[near < 0.5].sum())
+    for s in samples:
+        d = np.array([polyline_dist(s, line) for _, line in seams])
+        best, which = d.min(0), d.argmin(0)
+        step = np.r_[np.linalg.norm(np.diff(s, axis=0), axis=1), 0.0]
+        for k, (kind, _) in enumerate(seams):
+            sel = (which == k) & (best <= 1.5)
+            out[kind]["d"].append(best[sel])
+        out["any"]["false"] += float(step[best > 1.5].sum())
+    return out
+
+
+def run_corner(cloud: Cloud):
+    ctx = RunContext()
+    seams = corner.run(cloud, corner.params(min_wall_mm=1.5), ctx)
+    return [bspline.run(s, bspline.params(tolerance_mm=0.02), ctx) for s in seams]
+
+
+def run_paper(cloud: Cloud):
+    ctx = RunContext()
+    seams = iss3d.run(cloud, iss3d.params(), ctx)
+    return [
+        principal_curve.run(s, principal_curve.params(), ctx) for s in seams if len(s.points) >= 3
+    ]
+
+
+def _row(name: str, acc: dict, kind: str) -> str:
+    a = acc[kind]
+    d = np.concatenate(a["d"]) if a["d"] else np.zeros(0)
+    rec = a["hit_len"] / a["true_len"] if a["true_len"] else float("nan")
+    if len(d) == 0:
+        dash = f"{'-':>8s} " * 3
+        return f"{name:34s} {kind:5s} {rec:7.3f} {dash}{acc['any']['false']:9.1f}"
+    return (
+        f"{name:34s} {kind:5s} {rec:7.3f} {np.sqrt(np.mean(d**2)):8.4f} "
+        f"{np.percentile(d, 95):8.4f} {d.max():8.4f} {acc['any']['false']:9.1f}"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="every third case, 250 mm panels")
+    ap.add_argument("--paper", type=int, default=4, help="cases that also run the paper recipe")
+    ap.add_argument("--paper-voxel", type=float, default=0.5, help="voxel grid for iss3d, mm")
+    args = ap.parse_args()
+    length = 250.0 if args.quick else 400.0
+    groups: dict = defaultdict(
+        lambda: defaultdict(lambda: {"true_len": 0.0, "hit_len": 0.0, "d": [], "false": 0.0})
+    )
+    cols = ("recall", "rms_mm", "p95_mm", "max_mm", "false_mm")
+    header = f"{'case / method':34s} {'kind':5s} " + " ".join(f"{c:>8s}" for c in cols)
+    print(header)
+    print("-" * len(header))
+    for i, case in enumerate(cases(args.quick)):
+        scan = simulate_panel(spec_for(case, length))
+        methods = [("corner+bspline", 0.2, run_corner)]
+        if i < args.paper:
+            methods.append(("paper(iss3d+pcurve)", args.paper_voxel, run_paper))
+        for name, voxel, fn in methods:
+            t0 = time.perf_counter()
+            curves = fn(filtered(scan.points, voxel))
+            dt = time.perf_counter() - t0
+            acc = score(curves, scan.truth)
+            label = f"{case.profile}-{case.skin}{'-' + case.variant if case.variant else ''}"
+            for kind in sorted(k for k in acc if k != "any"):
+                print(_row(f"{label} {name} ({dt:.1f}s)", acc, kind))
+                tgt = groups[(case.profile, kind, name)]
+                a = acc[kind]
+                tgt[kind]["true_len"] += a["true_len"]
+                tgt[kind]["hit_len"] += a["hit_len"]
+                tgt[kind]["d"] += a["d"]
+            groups[(case.profile, "any", name)]["any"]["false"] += acc["any"]["false"]
+    print()
+    print("Per profile and corner kind (all skins)")
+    print(header)
+    print("-" * len(header))
+    for (profile, kind, name), acc in sorted(groups.items()):
+        if kind == "any":
+            continue
+        acc["any"]["false"] = groups[(profile, "any", name)]["any"]["false"]
+        print(_row(f"{profile} {name}", acc, kind))
+    print("targets corner+bspline: recall >= 0.99, rms <= 0.05, max <= 0.25, false = 0")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,148 @@
+"""Speed benchmark: a simulated 5-million-point panel with 6 seams through ``gluekit run``.
+
+Writes the scan as PLY (float32), runs the whole pipeline (load → report) in a fresh
+process with ``recipes/stringer-panel.yaml`` and the sample FANUC cell, and prints the
+wall time and peak memory (``/usr/bin/time -v``) with the per-stage times from
+``result.json``; then the extractor's own phases in-process; then, unless
+``--no-paper``, the seed paper's recipe (``recipes/paper.yaml``) on the same scan for
+the ratio (with ``--paper-timeout`` seconds; open3d's ISS3D is the slow part).
+
+Usage: ``python benchmarks/speed.py [--points 5e6] [--no-paper] [--paper-timeout 1800]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from gluekit_plugins.extractors import _locate, corner
+from gluekit_plugins.extractors._skin import fit_skin
+from gluekit_plugins.sim import PanelSpec, simulate_panel
+from gluekit_plugins.sim.writers import write_ply
+
+from gluekit.api import Cloud, RunContext
+
+REPO = Path(__file__).resolve().parents[1]
+CELL = REPO / "recipes" / "cells" / "fanuc-m900ia.yaml"
+
+
+def make_scan(points: float, folder: Path) -> tuple[Path, int]:
+    """Simulate 3 Z stringers (6 step seams), long enough for ~``points`` points."""
+    length = float(np.clip(600.0 * points / 1.8e6, 100.0, 5000.0))
+    scan = simulate_panel(
+        PanelSpec.example(profile="z", skin="cylinder", stringers=3, length_mm=length), seed=11
+    )
+    path = write_ply(folder / "panel.ply", scan.points)
+    (folder / "panel.truth.json").write_text(json.dumps(scan.truth))
+    return path, len(scan.points)
+
+
+def timed_run(scan: Path, recipe: Path, out: Path, timeout: float) -> dict:
+    """``gluekit run`` under /usr/bin/time -v: wall s, peak MB, result.json timings."""
+    cmd = [
+        "/usr/bin/time",
+        "-v",
+        str(REPO / ".venv" / "bin" / "gluekit"),
+        "run",
+        str(scan),
+        "--recipe",
+        str(recipe),
+        "--cell",
+        str(CELL),
+        "-o",
+        str(out),
+    ]
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
+    except subprocess.TimeoutExpired:
+        return {"wall_s": float("inf"), "peak_mb": float("nan"), "timings": {}, "status": "timeout"}
+    wall = time.perf_counter() - t0
+    rss = re.search(r"Maximum resident set size \(kbytes\): (\d+)", proc.stderr)
+    result = json.loads(next(out.glob("*/result.json")).read_text())
+    return {
+        "wall_s": wall,
+        "peak_mb": int(rss.group(1)) / 1024 if rss else float("nan"),
+        "timings": result.get("timings_s", {}),
+        "status": result.get("status"),
+        "seams": len(result.get("seams", [])),
+    }
+
+
+def extractor_phases(points: np.ndarray) -> list[tuple[str, float]]:
+    """Wall time of the corner extractor's phases, in-process (after the recipe's filters)."""
+    params = corner.CornerParams()
+    out = []
+    t0 = time.perf_counter()
+    skin = fit_skin(corner._coarse(points, params.skin_voxel_mm), params.skin_knot_mm)
+    out.append(("skin model (voxel 2 mm + lower envelope)", time.perf_counter() - t0))
+    t0 = time.perf_counter()
+    q = skin.local(points)
+    out.append(("panel coordinates of all points", time.perf_counter() - t0))
+    t0 = time.perf_counter()
+    uv, chain, s_mm, _ = corner._stations(q, params, 1.2)
+    out.append(("foot raster, fragments, chains", time.perf_counter() - t0))
+    t0 = time.perf_counter()
+    loc = _locate.locate(points, q, skin, uv, chain, params, 1.2)
+    out.append(("cross-section fits (one pass of two)", time.perf_counter() - t0))
+    del loc, s_mm
+    t0 = time.perf_counter()
+    corner.run(Cloud(points), params, RunContext())
+    out.append(("corner extractor, whole", time.perf_counter() - t0))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--points", type=float, default=5e6, help="scan size (points)")
+    ap.add_argument("--no-paper", action="store_true", help="skip the paper recipe")
+    ap.add_argument("--paper-timeout", type=float, default=1800.0, help="seconds")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp_dir = Path(tmp)
+        t0 = time.perf_counter()
+        scan, n = make_scan(args.points, tmp_dir)
+        print(f"simulated {n:,} points in {time.perf_counter() - t0:.1f} s: {scan.name}")
+        ours = timed_run(scan, REPO / "recipes" / "stringer-panel.yaml", tmp_dir / "ours", 1800)
+        print(
+            f"\ngluekit run, recipes/stringer-panel.yaml: status {ours['status']}, "
+            f"{ours.get('seams')} seams"
+        )
+        print(f"{'stage':40s} {'seconds':>9s}")
+        for stage, sec in ours["timings"].items():
+            print(f"{stage:40s} {sec:9.2f}")
+        print(f"{'process wall time (incl. start-up)':40s} {ours['wall_s']:9.2f}")
+        print(f"{'peak memory (MB)':40s} {ours['peak_mb']:9.0f}")
+        from gluekit_plugins.filters.radius_outlier import plugin as ro
+        from gluekit_plugins.filters.voxel_grid import plugin as vg
+        from gluekit_plugins.loaders.ply import plugin as ply
+
+        ctx = RunContext()
+        cloud = vg.run(
+            ro.run(ply.run(scan, ply.params(), ctx), ro.params(), ctx), vg.params(size_mm=0.2), ctx
+        )
+        print(f"\ncorner extractor phases on the filtered cloud ({len(cloud):,} points)")
+        for name, sec in extractor_phases(np.asarray(cloud.points)):
+            print(f"{name:40s} {sec:9.2f}")
+        if not args.no_paper:
+            paper = timed_run(
+                scan, REPO / "recipes" / "paper.yaml", tmp_dir / "paper", args.paper_timeout
+            )
+            print(f"\ngluekit run, recipes/paper.yaml: status {paper['status']}")
+            for stage, sec in paper["timings"].items():
+                print(f"{stage:40s} {sec:9.2f}")
+            print(f"{'process wall time':40s} {paper['wall_s']:9.2f}")
+            print(f"{'peak memory (MB)':40s} {paper['peak_mb']:9.0f}")
+            print(f"ratio paper / ours (wall): {paper['wall_s'] / ours['wall_s']:.1f}x")
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,180 @@
+"""Coarse seam detection: wall-foot points rasterised over the skin, linked into chains.
+
+A wall foot is where a surface leaves the skin: points a few tenths of a millimetre
+above the skin model (``foot_lo``–``foot_hi`` mm). Measured from the *skin*, this band
+never contains a stringer's internal corners (those stand on a flange top, at least a
+flange thickness above the skin). The foot points are rasterised on the skin's (u, v)
+plane, connected into thin fragments, and collinear fragments are chained across gaps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+Arr = NDArray[np.float64]
+Idx = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class Fragment:
+    """A connected run of foot cells. uv : (M, 2) cell centres, mm."""
+
+    uv: Arr
+    centre: Arr
+    direction: Arr
+    lo: float
+    hi: float
+
+
+@dataclass(frozen=True)
+class Stations:
+    """Cross-section stations along one chain, in panel (u, v) coordinates.
+
+    uv : (K, 2) mm; s_mm : (K,) along-chain coordinate; has_data : (K,) bool, a foot
+    cell lies within ``reach`` of the station.
+    """
+
+    uv: Arr
+    s_mm: Arr
+    has_data: NDArray[np.bool_]
+
+
+def foot_raster(
+    uv: Arr, r: Arr, lo: float, hi: float, cell: float, min_count: int = 1
+) -> tuple[Arr, Arr]:
+    """Cells (integer (P, 2) indices from ``base``) holding ``min_count`` wall-foot points."""
+    foot = uv[(r >= lo) & (r <= hi)]
+    if len(foot) == 0:
+        return np.zeros((0, 2)), np.zeros(2)
+    base = foot.min(0) - 2.0 * cell
+    ij = np.floor((foot - base) / cell).astype(np.int64)
+    cells, counts = np.unique(ij, axis=0, return_counts=True)
+    return cells[counts >= min_count], base
+
+
+def fragments(
+    cells: Idx, base: Arr, cell: float, min_length: float, max_width: float
+) -> list[Fragment]:
+    """Connected thin, long groups of foot cells (8-connected after a 7x7 closing)."""
+    if len(cells) == 0:
+        return []
+    shape = cells.max(0) + 3
+    grid = np.zeros(shape, dtype=bool)
+    grid[cells[:, 0], cells[:, 1]] = True
+    closed = ndimage.binary_closing(grid, structure=np.ones((7, 7)), iterations=1) | grid
+    labels, _ = ndimage.label(closed, structure=np.ones((3, 3)))
+    lab = labels[cells[:, 0], cells[:, 1]]
+    order = np.argsort(lab, kind="stable")
+    splits = np.flatnonzero(np.diff(lab[order])) + 1
+    out = []
+    for grp in np.split(order, splits):
+        uv = (cells[grp] + 0.5) * cell + base
+        frag = _line_fragment(uv, min_length, max_width)
+        if frag is not None:
+            out.append(frag)
+    return out
+
+
+def _line_fragment(uv: Arr, min_length: float, max_width: float) -> Fragment | None:
+    if len(uv) < 4:
+        return None
+    centre = uv.mean(0)
+    _, _, vt = np.linalg.svd(uv - centre, full_matrices=False)
+    d = vt[0]
+    s = (uv - centre) @ d
+    lo, hi = float(s.min()), float(s.max())
+    if hi - lo < min_length:
+        return None
+    perp = (uv - centre) @ np.array([-d[1], d[0]])
+    deg = 2 if hi - lo > 40.0 else 1
+    res = perp - np.polyval(np.polyfit(s, perp, deg), s)
+    if np.percentile(np.abs(res), 90) > max_width:
+        return None
+    return Fragment(uv, centre, d, lo, hi)
+
+
+def _linked(a: Fragment, b: Fragment, lateral: float, span: float = 30.0) -> bool:
+    """True when b continues a: the ends facing each other (``span`` mm of each) lie on
+    one line along the fragments' mean direction, within ``lateral`` mm (+1 % of the
+    gap). Medians, because the cells quantise positions to the raster size."""
+    db = b.direction if b.direction @ a.direction >= 0 else -b.direction
+    if abs(float(a.direction @ db)) < np.cos(np.deg2rad(10.0)):
+        return False
+    d = (a.hi - a.lo) * a.direction + (b.hi - b.lo) * db
+    d /= np.linalg.norm(d)
+    n = np.array([-d[1], d[0]])
+    first, second = (a, b) if a.centre @ d <= b.centre @ d else (b, a)
+    s1, s2 = first.uv @ d, second.uv @ d
+    tail = first.uv[s1 >= s1.max() - span]
+    head = second.uv[s2 <= s2.min() + span]
+    gap = max(0.0, float(s2.min() - s1.max()))
+    mid = 0.5 * (float(s1.max()) + float(s2.min()))
+    off = abs(_end_offset(tail, d, n, mid) - _end_offset(head, d, n, mid))
+    return off <= lateral + 0.02 * gap
+
+
+def _end_offset(pts: Arr, d: Arr, n: Arr, at: float) -> float:
+    """Lateral offset (along n) of a fragment end, extrapolated linearly to ``at`` along d."""
+    s, p = pts @ d, pts @ n
+    if len(pts) < 5 or s.max() - s.min() < 15.0:
+        return float(np.median(p))
+    slope, icpt = np.polyfit(s, p, 1)
+    return float(slope * at + icpt)
+
+
+def chains(frags: list[Fragment], lateral: float = 1.0) -> list[list[Fragment]]:
+    """Group fragments of one seam (cut by gaps or occlusion) into chains."""
+    parent = list(range(len(frags)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(len(frags)):
+        for j in range(i + 1, len(frags)):
+            if root(i) != root(j) and _linked(frags[i], frags[j], lateral):
+                parent[root(j)] = root(i)
+    groups: dict[int, list[Fragment]] = {}
+    for i, f in enumerate(frags):
+        groups.setdefault(root(i), []).append(f)
+    return list(groups.values())
+
+
+def _extrapolate(st: Arr, bs: Arr, bp: Arr, span: float = 30.0) -> Arr:
+    """Lateral offsets at stations st: interpolated inside the bins, linear beyond."""
+    off = np.interp(st, bs, bp)
+    for end, sel in ((bs[0], bs <= bs[0] + span), (bs[-1], bs >= bs[-1] - span)):
+        out = st < bs[0] if end == bs[0] else st > bs[-1]
+        if out.any() and np.count_nonzero(sel) >= 2:
+            slope, icpt = np.polyfit(bs[sel], bp[sel], 1)
+            off[out] = slope * st[out] + icpt
+    return off
+
+
+def chain_stations(chain: list[Fragment], step: float, reach: float, extend: float) -> Stations:
+    """Stations every ``step`` mm along a chain, ``extend`` mm beyond both ends (the fine
+    fits decide whether data is there); lateral offsets from 5 mm bins of foot cells."""
+    uv = np.concatenate([f.uv for f in chain])
+    centre = uv.mean(0)
+    _, _, vt = np.linalg.svd(uv - centre, full_matrices=False)
+    d = vt[0]
+    n = np.array([-d[1], d[0]])
+    s, perp = (uv - centre) @ d, (uv - centre) @ n
+    bins = np.floor((s - s.min()) / 5.0).astype(np.int64)
+    order = np.argsort(bins, kind="stable")
+    _, start = np.unique(bins[order], return_index=True)
+    groups = np.split(order, start[1:])
+    bs = np.array([np.median(s[g]) for g in groups])
+    bp = np.array([np.median(perp[g]) for g in groups])
+    st = np.arange(s.min() - extend, s.max() + extend + 0.5 * step, step)
+    off = _extrapolate(st, bs, bp)
+    s_sorted = np.sort(s)
+    pos = np.clip(np.searchsorted(s_sorted, st), 1, len(s_sorted) - 1)
+    near = np.minimum(np.abs(s_sorted[pos] - st), np.abs(s_sorted[pos - 1] - st))
+    return Stations(centre + st[:, None] * d + off[:, None] * n, st - st[0], near <= reach)

@@ -1,0 +1,153 @@
+"""Per-station cross-section fits of the corner extractor (one pass over all stations)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from gluekit_plugins.extractors import _sections
+from gluekit_plugins.extractors._skin import SkinModel
+
+FOOT_LO_MM = 0.2
+
+
+def wall_side(abc: np.ndarray, si: np.ndarray, chain: np.ndarray, foot_hi: float) -> np.ndarray:
+    """+1/−1 per station: which way along w the wall rises (majority per chain)."""
+    b, c = abc[:, 1], abc[:, 2]
+    sel = (c > foot_hi + 0.2) & (c < 4.0) & (np.abs(b) < 3.0)
+    vote = np.bincount(chain[si[sel]], np.sign(b[sel]), chain.max() + 1)
+    return np.where(vote[chain] < 0, -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Located:
+    """Per-station corner fits (K stations). corner, skin_n, wall_n, across : (K, 3) scan
+    frame; along : (K,) mm offset of the corner along the station tangent; height : (K,)
+    wall height mm; valid : (K,) bool; counts : (K, 2) skin/wall points; rms : (K,) mm;
+    ends : (K, 2, 3) the corner line at the first and last wall point along the slab."""
+
+    corner: np.ndarray
+    skin_n: np.ndarray
+    wall_n: np.ndarray
+    across: np.ndarray
+    along: np.ndarray
+    height: np.ndarray
+    valid: np.ndarray
+    counts: np.ndarray
+    rms: np.ndarray
+    ends: np.ndarray
+
+    def take(self, idx: np.ndarray) -> Located:
+        """The stations ``idx`` (reordered)."""
+        return Located(*(getattr(self, f.name)[idx] for f in fields(self)))
+
+
+def near_points(q: np.ndarray, uv: np.ndarray, reach: float) -> np.ndarray:
+    """Indices of points whose (u, v) lies within ~``reach`` of a station (4 mm raster)."""
+    cell = 4.0
+    base = uv.min(0) - reach - cell
+    size = np.ceil((uv.max(0) + reach + cell - base) / cell).astype(np.int64) + 1
+    grid = np.zeros(size, dtype=bool)
+    ij = np.floor((uv - base) / cell).astype(np.int64)
+    r = int(np.ceil(reach / cell))
+    for di in range(-r, r + 1):
+        for dj in range(-r, r + 1):
+            grid[ij[:, 0] + di, ij[:, 1] + dj] = True
+    pij = np.floor((q[:, :2] - base) / cell).astype(np.int64)
+    inside = np.all((pij >= 0) & (pij < size), axis=1)
+    inside &= (q[:, 2] > -1.0) & (q[:, 2] < 100.0)
+    idx = np.flatnonzero(inside)
+    return idx[grid[pij[idx, 0], pij[idx, 1]]]
+
+
+def slabs(points, q, skin: SkinModel, uv, chain, cfg, step: float, wall_win: np.ndarray):
+    """Station frames; (a, b, c) station coordinates of every nearby point at its nearest
+    station (``abc0, si0``: for wall heights) and of the points the face fits may use,
+    repeated over the stations whose slab they fall in (``abc, si``)."""
+    origin, normal = skin.surface_point(uv), skin.normal_at(uv)
+    tan, across = _sections.frames(origin, normal, chain)
+    near = near_points(q, uv, cfg.reach)
+    pi, si0 = _sections.nearest_station(uv, q[near, :2], cfg.reach)
+    pi = near[pi]
+    frame = np.stack([tan, across, normal], 1)
+    abc0 = np.einsum("ij,ikj->ik", points[pi] - origin[si0], frame[si0])
+    b, c = abc0[:, 1], abc0[:, 2]
+    # the wall side is not known yet: keep both sides wide enough for the skin
+    fit_zone = (np.abs(b) < cfg.skin_width + 2.0) & (c < cfg.wall_fit_height + 1.0)
+    wall_like = (np.abs(b) < 3.0) & (c > 0.2)
+    m = np.where(wall_like, wall_win[si0], cfg.window) / step - 0.5
+    pj, sj = _sections.replicate(
+        pi[fit_zone], si0[fit_zone], chain, np.ceil(m[fit_zone]).astype(np.int64)
+    )
+    abc = np.einsum("ij,ikj->ik", points[pj] - origin[sj], frame[sj])
+    keep = np.abs(abc[:, 0]) <= wall_win[sj]
+    return origin, normal, tan, across, abc[keep], sj[keep], abc0, si0
+
+
+def locate(
+    points,
+    q,
+    skin: SkinModel,
+    uv,
+    chain,
+    params: Any,
+    foot_hi: float,
+    wall_win=None,
+    min_counts: tuple[int, int] = (15, 3),
+) -> Located:
+    """Fit every station's cross-section; see ``_sections``. ``wall_win`` : (K,) wall
+    slab half-lengths (default ``wall_window_mm``); ``min_counts``: skin and wall points
+    a valid station needs."""
+    cfg = _sections.SectionConfig(
+        window=params.window_mm,
+        wall_window=max(params.wall_window_mm, params.window_mm),
+        skin_width=params.skin_width_mm,
+        clear=params.fillet_clear_mm,
+        wall_fit_height=params.wall_fit_height_mm,
+        foot_hi=foot_hi,
+    )
+    if wall_win is None:
+        wall_win = np.full(len(uv), cfg.wall_window)
+    origin, normal, tan, across, abc, si, abc0, si0 = slabs(
+        points, q, skin, uv, chain, cfg, params.step_mm, wall_win
+    )
+    side = wall_side(abc, si, chain, foot_hi)
+    across = across * side[:, None]
+    abc[:, 1] *= side[si]
+    abc0[:, 1] *= side[si0]
+    column = (abc0[:, 1] > -0.3) & (abc0[:, 1] < 1.5) & (abc0[:, 2] > FOOT_LO_MM)
+    height = _sections.grouped_rise(si0[column], abc0[column, 2], 3.0, len(uv))
+    alpha, beta, bc, counts, rms, span = _sections.fit_sections(
+        abc, si, height, chain, cfg, wall_win
+    )
+    # the wall's height measured along the fitted wall (inclined hat walls leave the column)
+    bw = beta[si0, 0] + beta[si0, 1] * abc0[:, 0] + beta[si0, 2] * abc0[:, 2]
+    on_wall = (np.abs(abc0[:, 1] - bw) < 0.6) & (abc0[:, 2] > FOOT_LO_MM)
+    along_wall = _sections.grouped_rise(si0[on_wall], abc0[on_wall, 2], 3.0, len(uv))
+    height = np.fmax(height, along_wall)
+
+    def corner_at(a: np.ndarray) -> np.ndarray:
+        b = (beta[:, 0] + beta[:, 1] * a + beta[:, 2] * (alpha[:, 0] + alpha[:, 1] * a)) / (
+            1.0 - beta[:, 2] * alpha[:, 2]
+        )
+        c = alpha[:, 0] + alpha[:, 1] * a + alpha[:, 2] * b
+        return origin + a[:, None] * tan + b[:, None] * across + c[:, None] * normal
+
+    corner = corner_at(bc[:, 0])
+    ends = np.stack(
+        [corner_at(np.where(np.isfinite(span[:, j]), span[:, j], 0.0)) for j in (0, 1)], 1
+    )
+    sn = normal - alpha[:, 1:2] * tan - alpha[:, 2:3] * across
+    wn = beta[:, 1:2] * tan - across + beta[:, 2:3] * normal
+    sn /= np.linalg.norm(sn, axis=1, keepdims=True)
+    wn /= np.linalg.norm(wn, axis=1, keepdims=True)
+    cos = np.sum(sn * wn, 1)
+    valid = (counts[:, 0] >= min_counts[0]) & (counts[:, 1] >= min_counts[1]) & (rms < 0.15)
+    valid &= (np.abs(bc[:, 1]) < 1.5) & (np.abs(bc[:, 2]) < 0.5) & (cos > -0.3) & (cos < 0.8)
+    valid &= np.isfinite(height) & (height > 2.0 * FOOT_LO_MM)
+    # a wall leans the same way all along its seam: a station whose wall fit leans
+    # > ~8° off its chain's median (a few stray wall points) is not trusted
+    lean = _sections.chain_median(beta[:, 2], valid, chain)
+    valid &= np.abs(beta[:, 2] - lean) < 0.14
+    return Located(corner, sn, wn, across, bc[:, 0], height, valid, counts, rms, ends)

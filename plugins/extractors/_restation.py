@@ -1,0 +1,116 @@
+"""Between the two fitting passes: join chains that found one seam, and lay new stations.
+
+Pass 1 fits stations laid along coarse foot-cell chains. Its valid corners are precise
+(tens of µm), so chains cut apart by occlusion or sparse sampling are joined when the
+end of one, extended as a line, runs through the start of the other (in 3-D, within
+``lateral`` mm plus 0.5 % of the gap). Each joined chain then gets a fresh, single set
+of stations every ``step`` mm along its valid corners, interpolated between them and
+extrapolated linearly ``extend`` mm beyond its ends, where pass 2 looks for more data.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+Arr = NDArray[np.float64]
+Idx = NDArray[np.int64]
+
+
+def _axis(p: Arr) -> tuple[Arr, Arr]:
+    c = p.mean(0)
+    return c, np.linalg.svd(p - c, full_matrices=False)[2][0]
+
+
+def _end(p: Arr, d: Arr, tail: bool, span: float) -> tuple[Arr, Arr]:
+    s = p @ d
+    sel = p[s >= s.max() - span] if tail else p[s <= s.min() + span]
+    if len(sel) < 3:
+        return sel.mean(0), d
+    c, u = _axis(sel)
+    return c, (u if u @ d > 0 else -u)
+
+
+def _line_dist(p: Arr, c: Arr, u: Arr) -> Arr:
+    r = p - c
+    return np.linalg.norm(r - np.outer(r @ u, u), axis=1)
+
+
+def _joined(a: Arr, b: Arr, lateral: float, span: float = 30.0) -> bool:
+    """True when corner runs a and b (M, 3) are one seam (collinear continuation)."""
+    _, d = _axis(np.concatenate([a, b]))
+    if (a @ d).mean() > (b @ d).mean():
+        a, b = b, a
+    ca, ua = _end(a, d, True, span)
+    cb, ub = _end(b, d, False, span)
+    if abs(float(ua @ ub)) < np.cos(np.deg2rad(3.0)):
+        return False
+    gap = max(0.0, float((cb - ca) @ d))
+    tol = lateral + 0.005 * gap
+    head = b[(b @ d) <= (b @ d).min() + span]
+    tail = a[(a @ d) >= (a @ d).max() - span]
+    return bool(
+        np.median(_line_dist(head, ca, ua)) < tol and np.median(_line_dist(tail, cb, ub)) < tol
+    )
+
+
+def join(corner: Arr, valid: NDArray[np.bool_], chain: Idx, lateral: float = 0.3) -> dict[int, int]:
+    """Root chain id of every chain with valid corners (union of joined chains)."""
+    ids = [int(c) for c in np.unique(chain[valid]) if np.count_nonzero(valid & (chain == c)) >= 5]
+    parent = {c: c for c in ids}
+
+    def root(c: int) -> int:
+        while parent[c] != c:
+            c = parent[c]
+        return c
+
+    runs = {c: corner[valid & (chain == c)] for c in ids}
+    for i, a in enumerate(ids):
+        for b in ids[i + 1 :]:
+            if root(a) != root(b) and _joined(runs[a], runs[b], lateral):
+                parent[root(b)] = root(a)
+    return {c: root(c) for c in ids}
+
+
+def restation(
+    found_uv: Arr,
+    corner: Arr,
+    valid: NDArray[np.bool_],
+    chain: Idx,
+    roots: dict[int, int],
+    count: Arr,
+    step: float,
+    extend: float,
+) -> tuple[Arr, Idx, Arr, Arr]:
+    """New stations (uv (K, 2), chain (K,), s_mm (K,)) and the pass-1 wall-point count
+    interpolated at each (K,), one station set per joined chain."""
+    uv_out, ch_out, s_out, n_out = [], [], [], []
+    for new_id, r in enumerate(sorted(set(roots.values()))):
+        members = [c for c, rc in roots.items() if rc == r]
+        sel = valid & np.isin(chain, members)
+        c0, d = _axis(corner[sel])
+        s = (corner[sel] - c0) @ d
+        order = np.argsort(s)
+        s, f = s[order], found_uv[sel][order]
+        st = np.arange(s[0] - extend, s[-1] + extend + 0.5 * step, step)
+        uv = np.stack([np.interp(st, s, f[:, j]) for j in range(2)], 1)
+        for end, beyond in ((s < s[0] + 30.0, st < s[0]), (s > s[-1] - 30.0, st > s[-1])):
+            if beyond.any() and np.count_nonzero(end) >= 3:
+                for j in range(2):
+                    uv[beyond, j] = np.polyval(np.polyfit(s[end], f[end, j], 1), st[beyond])
+        all_sel = np.isin(chain, members)
+        s_all = (corner[all_sel] - c0) @ d
+        o = np.argsort(s_all)
+        n = np.interp(st, s_all[o], count[all_sel][o].astype(float))
+        uv_out.append(uv)
+        ch_out.append(np.full(len(st), new_id))
+        s_out.append(st - st[0])
+        n_out.append(n)
+    if not uv_out:
+        return np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+    return (
+        np.concatenate(uv_out),
+        np.concatenate(ch_out),
+        np.concatenate(s_out),
+        np.concatenate(n_out),
+    )

@@ -1,0 +1,205 @@
+"""Sub-point-spacing corner location: per cross-section, fit the skin and the wall
+near the corner (away from any fillet) and intersect them.
+
+Each station has a frame (t along the seam, w across towards the wall, n the skin
+normal into the air) and a slab of points within ``window`` mm along t. In station
+coordinates (a, b, c) the skin is fitted as ``c = α0 + α1 a + α2 b`` on points beside
+the corner, the wall as ``b = β0 + β1 a + β2 c`` on points above the fillet zone;
+the corner is their intersection at a = 0. All stations are solved at once from
+grouped normal equations (no per-station Python loop).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+Arr = NDArray[np.float64]
+Idx = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class SectionConfig:
+    """Geometry of the cross-section fits (mm)."""
+
+    window: float = 1.5
+    wall_window: float = 4.0
+    max_wall_window: float = 15.0
+    skin_width: float = 5.0
+    clear: float = 0.5
+    top_clear: float = 0.3
+    wall_fit_height: float = 4.0
+    reach: float = 8.0
+    foot_hi: float = 1.0
+
+
+@dataclass(frozen=True)
+class SectionFits:
+    """Per-station results. points, skin_normals, wall_normals : (K, 3) scan frame;
+    wall_height : (K,) mm; valid : (K,) bool; rms : (K,) mm (worse of the two fits)."""
+
+    points: Arr
+    skin_normals: Arr
+    wall_normals: Arr
+    wall_height: Arr
+    valid: NDArray[np.bool_]
+    rms: Arr
+
+
+def frames(origin: Arr, normal: Arr, chain: Idx) -> tuple[Arr, Arr]:
+    """Tangent and across directions (K, 3) from station origins, per chain."""
+    tan = np.zeros_like(origin)
+    for c in np.unique(chain):
+        sel = np.flatnonzero(chain == c)
+        tan[sel] = np.gradient(origin[sel], axis=0) if len(sel) > 1 else [1.0, 0.0, 0.0]
+    tan -= np.sum(tan * normal, 1, keepdims=True) * normal
+    norm = np.linalg.norm(tan, axis=1, keepdims=True)
+    fallback = np.cross(normal, [0.0, 0.0, 1.0]) + np.cross(normal, [0.0, 1.0, 0.0])
+    tan = np.where(norm > 1e-9, tan / np.maximum(norm, 1e-12), fallback)
+    tan /= np.linalg.norm(tan, axis=1, keepdims=True)
+    return tan, np.cross(normal, tan)
+
+
+def nearest_station(station_uv: Arr, uv: Arr, reach: float) -> tuple[Idx, Idx]:
+    """(point index, station index) of every point within ``reach`` of a station (u, v)."""
+    dist, near = cKDTree(station_uv).query(uv, distance_upper_bound=reach, workers=-1)
+    pts = np.flatnonzero(np.isfinite(dist))
+    return pts, near[pts]
+
+
+def replicate(pts: Idx, st: Idx, chain: Idx, m: NDArray[np.int64]) -> tuple[Idx, Idx]:
+    """Pair each point also with the ``m[i]`` stations on either side along its chain."""
+    pi, si = [pts], [st]
+    for off in range(1, int(m.max(initial=0)) + 1):
+        for sgn in (-1, 1):
+            tgt = st + sgn * off
+            ok = (m >= off) & (tgt >= 0) & (tgt < len(chain))
+            ok[ok] &= chain[tgt[ok]] == chain[st[ok]]
+            pi.append(pts[ok])
+            si.append(tgt[ok])
+    return np.concatenate(pi), np.concatenate(si)
+
+
+def grouped_lsq(
+    g: Idx, x: Arr, y: Arr, w: Arr, n: int, ridge: Arr | None = None, prior: Arr | None = None
+) -> tuple[Arr, Arr, Arr, Arr]:
+    """Weighted least squares y ≈ x @ coef per group, x : (M, 3), with optional ridge
+    terms ``ridge[:, i] * (coef_i - prior[:, i])²``. Returns coef (n, 3), weight sums
+    (n,), rms (n,) and the spread (n, 3) (weighted std of each column of x)."""
+    ata = np.zeros((n, 3, 3))
+    atb = np.zeros((n, 3))
+    for i in range(3):
+        atb[:, i] = np.bincount(g, w * x[:, i] * y, n)
+        for j in range(i, 3):
+            ata[:, i, j] = ata[:, j, i] = np.bincount(g, w * x[:, i] * x[:, j], n)
+    cnt = ata[:, 0, 0].copy()
+    safe = np.maximum(cnt, 1e-12)
+    mean = ata[:, 0, :] / safe[:, None]
+    spread = np.sqrt(np.maximum(np.diagonal(ata, axis1=1, axis2=2) / safe[:, None] - mean**2, 0))
+    if ridge is not None and prior is not None:
+        for i in range(3):
+            ata[:, i, i] += ridge[:, i]
+            atb[:, i] += ridge[:, i] * prior[:, i]
+    ata += np.eye(3) * 1e-9
+    coef = np.linalg.solve(ata, atb[..., None])[..., 0]
+    res = y - np.sum(x * coef[g], 1)
+    rms = np.sqrt(np.bincount(g, w * res**2, n) / safe)
+    return coef, cnt, rms, spread
+
+
+def grouped_quantile(g: Idx, v: Arr, q: float, n: int) -> Arr:
+    """q-quantile of v per group (NaN for empty groups)."""
+    out = np.full(n, np.nan)
+    if len(g) == 0:
+        return out
+    order = np.lexsort((v, g))
+    gs, vs = g[order], v[order]
+    grp, start, counts = np.unique(gs, return_index=True, return_counts=True)
+    out[grp] = vs[start + (q * (counts - 1)).astype(np.int64)]
+    return out
+
+
+def grouped_rise(g: Idx, v: Arr, gap: float, n: int) -> Arr:
+    """Per group, the top of the run of values rising from the lowest one without a step
+    larger than ``gap`` (the height of a wall face, ignoring overhangs above it)."""
+    out = np.full(n, np.nan)
+    if len(g) == 0:
+        return out
+    order = np.lexsort((v, g))
+    gs, vs = g[order], v[order]
+    end = np.flatnonzero((np.diff(vs) > gap) | (np.diff(gs) != 0))
+    last = np.r_[end, len(gs) - 1]
+    first_end = np.full(n, len(gs))
+    np.minimum.at(first_end, gs[last], last)
+    grp = np.unique(gs)
+    out[grp] = vs[first_end[grp]]
+    return out
+
+
+def chain_median(value: Arr, good: NDArray[np.bool_], chain: Idx) -> Arr:
+    """Per station, the median of ``value`` over the good stations of its chain (else 0)."""
+    out = np.zeros(len(value))
+    for c in np.unique(chain):
+        sel = chain == c
+        ok = sel & good
+        out[sel] = float(np.median(value[ok])) if ok.any() else 0.0
+    return out
+
+
+def fit_sections(
+    abc: Arr, si: Idx, wall_height: Arr, chain: Idx, cfg: SectionConfig, wall_win: Arr
+) -> tuple[Arr, Arr, Arr, Arr, Arr]:
+    """Skin and wall fits per station.
+
+    Returns alpha (K, 3), beta (K, 3), corner (K, 3) in station coordinates (a, b, c),
+    counts (K, 2) of skin and wall points, rms (K,) mm, and span (K, 2): the along
+    range of the wall points (where the corner line is backed by data). The corner is taken at the
+    mean along-coordinate of the wall points, so no fit is extrapolated along the seam
+    (slabs at seam ends and gap edges are one-sided).
+    """
+    k = len(wall_height)
+    top = np.minimum(np.nan_to_num(wall_height, nan=0.0) - cfg.top_clear, cfg.wall_fit_height)
+    pre = (abc[:, 1] >= -cfg.skin_width - 1.5) & (abc[:, 1] <= 2.5) & (abc[:, 2] >= -0.6)
+    pre &= abc[:, 2] <= top[si] + 0.6
+    abc, si = abc[pre], si[pre]
+    a, b, c = abc.T
+    near = np.abs(a) <= cfg.window
+    b0, c0, a0 = np.zeros(k), np.zeros(k), np.zeros(k)
+    alpha = np.zeros((k, 3))
+    beta = np.zeros((k, 3))
+    tol_s, tol_w = np.full(k, 0.25), np.full(k, 1.5)
+    ones = np.ones_like(a)
+    xs = np.column_stack([ones, a, b])
+    xw = np.column_stack([ones, a, c])
+    prior = np.zeros((k, 3))
+    ridge = np.zeros((k, 3))
+    for it in range(4):
+        cs = alpha[si, 0] + alpha[si, 1] * a + alpha[si, 2] * b
+        skin = (b - b0[si] <= -cfg.clear) & (b - b0[si] >= -cfg.skin_width) & near
+        skin &= np.abs(c - cs) <= tol_s[si]
+        bw = beta[si, 0] + beta[si, 1] * a + beta[si, 2] * c
+        wall = (c - c0[si] >= cfg.clear) & (c - c0[si] <= top[si])
+        wall &= np.abs(b - bw) <= tol_w[si]
+        alpha, ns, rs, _ = grouped_lsq(si[skin], xs[skin], c[skin], ones[skin], k)
+        beta, nw, rw, spread = grouped_lsq(si[wall], xw[wall], b[wall], ones[wall], k, ridge, prior)
+        if it == 0:
+            # A wall seen in one or two scan rows cannot give its own tilt: borrow
+            # the chain's typical tilt, as informative as 5 points 0.3 mm apart.
+            good = (spread[:, 2] >= 0.3) & (nw >= 8)
+            prior[:, 2] = chain_median(beta[:, 2], good, chain)
+            ridge[:, 1] = 5.0 * wall_win**2 / 3.0 * 0.1
+            ridge[:, 2] = 5.0 * 0.3**2
+        a0 = np.bincount(si[wall], a[wall], k) / np.maximum(nw, 1.0)
+        det = 1.0 - beta[:, 2] * alpha[:, 2]
+        b0 = (beta[:, 0] + beta[:, 1] * a0 + beta[:, 2] * (alpha[:, 0] + alpha[:, 1] * a0)) / det
+        c0 = alpha[:, 0] + alpha[:, 1] * a0 + alpha[:, 2] * b0
+        tol_s = np.clip(3.0 * rs, 0.06, 0.25)
+        tol_w = np.clip(3.0 * rw, 0.08, 1.5)
+    a_lo, a_hi = np.full(k, np.inf), np.full(k, -np.inf)
+    np.minimum.at(a_lo, si[wall], a[wall])
+    np.maximum.at(a_hi, si[wall], a[wall])
+    span = np.c_[np.minimum(a_lo, a0), np.maximum(a_hi, a0)]
+    return alpha, beta, np.c_[a0, b0, c0], np.c_[ns, nw], np.maximum(rs, rw), span

@@ -1,0 +1,239 @@
+"""Skin model: the dominant smooth surface of a panel scan, as a height field.
+
+The panel frame comes from the principal axes of a coarse voxel cloud: ``e1`` along
+the longest extent, ``e2`` across, ``n`` the skin normal pointing to the side the
+stringers stand on (into the air). Heights above the skin are ``h = (p - o)·n -
+S(u, v)`` with ``S`` a penalised bicubic tensor B-spline fitted to the *lower
+envelope* of the cloud: the skin is the lowest smooth layer, every stringer surface
+lies above it.
+
+Why a lower envelope and not a plane: fuselage panels are curved (hoop radius down to
+~1.5 m), doubly curved, sagging or twisted, and the stringers cover a large part of
+the skin. Asymmetric least squares on per-cell low-layer heights follows the skin
+through all of that while ignoring flange tops, hats and webs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import BSpline
+from scipy.sparse import csr_matrix
+
+Arr = NDArray[np.float64]
+
+# (cell size mm, low quantile, window below, window above, ALS weight above, trim above mm)
+_PASSES = (
+    (20.0, 0.10, -1.0, 3.0, 0.10, 4.0),
+    (10.0, 0.10, -0.4, 0.6, 0.05, 0.8),
+    (5.0, 0.10, -0.15, 0.3, 0.05, 0.4),
+)
+
+
+@dataclass(frozen=True)
+class SkinModel:
+    """Height field of the skin over the panel's principal plane.
+
+    origin : (3,) mm, scan frame. axes : (3, 3) rows e1, e2, n (n into the air).
+    grid_u, grid_v : (Gu,), (Gv,) mm; grid_s : (Gu, Gv) skin height S(u, v), mm.
+    """
+
+    origin: Arr
+    axes: Arr
+    grid_u: Arr
+    grid_v: Arr
+    grid_s: Arr
+
+    def local(self, points: Arr) -> Arr:
+        """(N, 3) scan-frame points -> (N, 3) panel coordinates (u, v, height above skin)."""
+        q = (points - self.origin) @ self.axes.T
+        q[:, 2] -= self._interp(self.grid_s, q[:, :2])
+        return q
+
+    def surface_point(self, uv: Arr) -> Arr:
+        """(M, 2) panel (u, v) -> (M, 3) scan-frame points on the skin."""
+        s = self._interp(self.grid_s, uv)
+        return self.origin + uv @ self.axes[:2] + s[:, None] * self.axes[2]
+
+    def normal_at(self, uv: Arr) -> Arr:
+        """(M, 2) -> (M, 3) unit skin normals (into the air), scan frame."""
+        du, dv = np.gradient(self.grid_s, self.grid_u, self.grid_v)
+        gu, gv = self._interp(du, uv), self._interp(dv, uv)
+        n = self.axes[2] - gu[:, None] * self.axes[0] - gv[:, None] * self.axes[1]
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    def _interp(self, values: Arr, uv: Arr) -> Arr:
+        """Bilinear interpolation of a (Gu, Gv) grid at (M, 2) points (linear beyond)."""
+        fu = (uv[:, 0] - self.grid_u[0]) / (self.grid_u[1] - self.grid_u[0])
+        fv = (uv[:, 1] - self.grid_v[0]) / (self.grid_v[1] - self.grid_v[0])
+        iu = np.clip(np.floor(fu).astype(np.int64), 0, len(self.grid_u) - 2)
+        iv = np.clip(np.floor(fv).astype(np.int64), 0, len(self.grid_v) - 2)
+        tu, tv = fu - iu, fv - iv
+        return (
+            values[iu, iv] * (1 - tu) * (1 - tv)
+            + values[iu + 1, iv] * tu * (1 - tv)
+            + values[iu, iv + 1] * (1 - tu) * tv
+            + values[iu + 1, iv + 1] * tu * tv
+        )
+
+
+def _basis(x: Arr, lo: float, hi: float, spacing: float) -> csr_matrix:
+    n_int = max(1, int(np.ceil((hi - lo) / spacing)))
+    t = np.r_[[lo] * 3, np.linspace(lo, hi, n_int + 1), [hi] * 3]
+    return BSpline.design_matrix(np.clip(x, lo, hi), t, 3).tocsr()
+
+
+def _tensor(bu: csr_matrix, bv: csr_matrix) -> csr_matrix:
+    """Row-wise Kronecker product of two cubic design matrices (4 entries per row)."""
+    m, nv = bu.shape[0], bv.shape[1]
+    iu, du = bu.indices.reshape(m, 4), bu.data.reshape(m, 4)
+    iv, dv = bv.indices.reshape(m, 4), bv.data.reshape(m, 4)
+    cols = (iu[:, :, None] * nv + iv[:, None, :]).reshape(m, 16)
+    vals = (du[:, :, None] * dv[:, None, :]).reshape(m, 16)
+    rows = np.repeat(np.arange(m), 16)
+    return csr_matrix((vals.ravel(), (rows, cols.ravel())), shape=(m, bu.shape[1] * nv))
+
+
+def _second_diff(n: int) -> Arr:
+    return np.diff(np.eye(n), 2, axis=0) if n > 2 else np.zeros((0, n))
+
+
+class _Surface:
+    """Penalised bicubic B-spline height field over a (u, v) box."""
+
+    def __init__(self, box: Arr, knot_mm: float) -> None:
+        self.box, self.knot_mm = box, knot_mm
+        self.coef: Arr | None = None
+
+    def design(self, uv: Arr) -> csr_matrix:
+        (u0, v0), (u1, v1) = self.box
+        return _tensor(
+            _basis(uv[:, 0], u0, u1, self.knot_mm), _basis(uv[:, 1], v0, v1, self.knot_mm)
+        )
+
+    def fit(self, uv: Arr, z: Arr, w: Arr) -> None:
+        (u0, v0), (u1, v1) = self.box
+        nu = _basis(np.array([u0]), u0, u1, self.knot_mm).shape[1]
+        nv = _basis(np.array([v0]), v0, v1, self.knot_mm).shape[1]
+        b = self.design(uv)
+        bw = b.multiply(w[:, None]).tocsr()
+        lhs = (bw.T @ b).toarray()
+        du, dv = _second_diff(nu), _second_diff(nv)
+        pen = np.kron(du.T @ du, np.eye(nv)) + np.kron(np.eye(nu), dv.T @ dv)
+        lam = 1e-3 * max(float(np.mean(np.diag(lhs))), 1e-12)
+        lhs += lam * pen + 1e-9 * lam * np.eye(nu * nv)
+        self.coef = np.linalg.solve(lhs, bw.T @ z)
+
+    def __call__(self, uv: Arr) -> Arr:
+        return np.asarray(self.design(uv) @ self.coef)
+
+
+def _cell_layer(uv: Arr, h: Arr, cell: float, q: float, lo: float, hi: float) -> tuple[Arr, Arr]:
+    """Per (u, v) cell: mean position and height of the layer around the q-quantile."""
+    ij = np.floor((uv - uv.min(0)) / cell).astype(np.int64)
+    key = ij[:, 0] * (ij[:, 1].max() + 1) + ij[:, 1]
+    order = np.lexsort((h, key))
+    ks, hs, uvs = key[order], h[order], uv[order]
+    _, start, counts = np.unique(ks, return_index=True, return_counts=True)
+    qv = hs[start + (q * (counts - 1)).astype(np.int64)]
+    grp = np.repeat(np.arange(counts.size), counts)
+    sel = (hs >= qv[grp] + lo) & (hs <= qv[grp] + hi)
+    cnt = np.bincount(grp[sel], minlength=counts.size)
+    ok = cnt >= 3
+    mean = (
+        np.stack(
+            [np.bincount(grp[sel], uvs[sel, k], counts.size) for k in (0, 1)]
+            + [np.bincount(grp[sel], hs[sel], counts.size)],
+            axis=1,
+        )[ok]
+        / cnt[ok, None]
+    )
+    return mean[:, :2], mean[:, 2]
+
+
+def _cell_mode(uv: Arr, h: Arr, cell: float, width: float) -> tuple[Arr, Arr]:
+    """Per (u, v) cell: position and height of the densest height window of ``width``."""
+    ij = np.floor((uv - uv.min(0)) / cell).astype(np.int64)
+    key = ij[:, 0] * (ij[:, 1].max() + 1) + ij[:, 1]
+    order = np.lexsort((h, key))
+    ks, hs = key[order], h[order]
+    span = float(hs.max() - hs.min()) + 2.0 * width + 1.0
+    comp = ks * span + (hs - hs.min())
+    dens = np.searchsorted(comp, comp + width, side="right") - np.arange(comp.size)
+    _, counts = np.unique(ks, return_counts=True)
+    grp = np.repeat(np.arange(counts.size), counts)
+    best = np.full(counts.size, -1)
+    np.maximum.at(best, grp, dens)
+    first = np.full(counts.size, comp.size)
+    hit = np.flatnonzero(dens == best[grp])
+    np.minimum.at(first, grp[hit], hit)
+    mode = hs[first] + 0.5 * width
+    sel = np.abs(hs - mode[grp]) <= width
+    cnt = np.bincount(grp[sel], minlength=counts.size)
+    ok = cnt >= 3
+    uvs = uv[order]
+    mean = (
+        np.stack(
+            [np.bincount(grp[sel], uvs[sel, k], counts.size) for k in (0, 1)]
+            + [np.bincount(grp[sel], hs[sel], counts.size)],
+            axis=1,
+        )[ok]
+        / cnt[ok, None]
+    )
+    return mean[:, :2], mean[:, 2]
+
+
+def _als_weights(r: Arr, p_above: float, trim: float) -> Arr:
+    w = np.where(r > 0.0, p_above, 1.0 - p_above)
+    w[r > trim] = 0.0
+    w[r < -4.0 * trim] = 0.0
+    return w
+
+
+def _als_fit(surf: _Surface, uv: Arr, z: Arr, p_above: float, trim: float) -> None:
+    """Asymmetric least squares: cells above the fit get weight p, far off none.
+
+    Starts from the current surface when there is one (coarse-to-fine passes).
+    """
+    w = np.ones_like(z) if surf.coef is None else _als_weights(z - surf(uv), p_above, trim)
+    for _ in range(6):
+        surf.fit(uv, z, w)
+        w = _als_weights(z - surf(uv), p_above, trim)
+
+
+def fit_skin(points: Arr, knot_mm: float = 100.0, grid_mm: float = 2.0) -> SkinModel:
+    """Fit the skin model to a coarse cloud.
+
+    points : (N, 3) float64, mm, scan frame (a voxel-downsampled cloud is enough).
+    knot_mm : knot spacing of the bicubic height field (panel deformation scale).
+    """
+    origin = points.mean(0)
+    _, _, vt = np.linalg.svd(
+        points[:: max(1, len(points) // 200_000)] - origin, full_matrices=False
+    )
+    axes = vt.copy()
+    axes[2] = np.cross(axes[0], axes[1])
+    q = (points - origin) @ axes.T
+    box = np.array([q[:, :2].min(0) - 1.0, q[:, :2].max(0) + 1.0])
+    surf = _Surface(box, max(knot_mm, 20.0))
+    uv_c, z_c = _cell_mode(q[:, :2], q[:, 2], 10.0, 1.0)
+    _als_fit(surf, uv_c, z_c, 0.5, 3.0)
+    r = q[:, 2] - surf(q[:, :2])
+    if np.count_nonzero(r > 2.0) < np.count_nonzero(r < -2.0):
+        axes[1:] *= -1.0  # turn n (and e2, to stay right-handed) towards the stringers
+        q = (points - origin) @ axes.T
+        box = np.array([q[:, :2].min(0) - 1.0, q[:, :2].max(0) + 1.0])
+        surf = _Surface(box, max(knot_mm, 20.0))
+        uv_c, z_c = _cell_mode(q[:, :2], q[:, 2], 10.0, 1.0)
+        _als_fit(surf, uv_c, z_c, 0.5, 3.0)
+    for cell, quant, lo, hi, p_above, trim in _PASSES:
+        uv_c, z_c = _cell_layer(q[:, :2], q[:, 2] - surf(q[:, :2]), cell, quant, lo, hi)
+        _als_fit(surf, uv_c, z_c + surf(uv_c), p_above, trim)
+    gu = np.arange(box[0, 0], box[1, 0] + grid_mm, grid_mm)
+    gv = np.arange(box[0, 1], box[1, 1] + grid_mm, grid_mm)
+    bu = _basis(gu, box[0, 0], box[1, 0], surf.knot_mm).toarray()
+    bv = _basis(gv, box[0, 1], box[1, 1], surf.knot_mm).toarray()
+    grid = bu @ surf.coef.reshape(bu.shape[1], bv.shape[1]) @ bv.T
+    return SkinModel(origin, axes, gu, gv, grid)

@@ -1,0 +1,92 @@
+"""The B-spline fitter against geomdl (oracle) and known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from geomdl import fitting
+from gluekit_plugins.fitters import _bspline_core as core
+from gluekit_plugins.fitters._bspline_auto import AutoConfig, fit_auto
+from gluekit_plugins.fitters._curvature import curvature
+from gluekit_plugins.fitters.bspline import plugin
+
+from gluekit.api import RunContext, SeamPoints
+
+
+def _curve(n: int, noise: float, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.uniform(0, 1, n))
+    t[0], t[-1] = 0.0, 1.0
+    q = np.c_[400 * t, 15 * np.sin(2.5 * t), 4 * t**2 - 3 * t**3]
+    return q + rng.normal(0, noise, q.shape)
+
+
+@pytest.mark.parametrize("centripetal", [False, True])
+@pytest.mark.parametrize("n_ctrl", [4, 7, 12])
+@pytest.mark.parametrize("degree", [2, 3])
+def test_matches_geomdl_approximate_curve(centripetal, n_ctrl, degree):
+    q = _curve(80, 0.02)
+    ref = fitting.approximate_curve(
+        q.tolist(), degree, ctrlpts_size=n_ctrl, centripetal=centripetal
+    )
+    u = core.chord_params(q, centripetal)
+    knots = core.approx_knots(u, n_ctrl, degree)
+    ctrl = core.lsq_fixed_ends(q, u, knots, degree)
+    np.testing.assert_allclose(knots, ref.knotvector, atol=1e-12)
+    np.testing.assert_allclose(ctrl, np.array(ref.ctrlpts), atol=1e-7)
+
+
+def test_end_points_fixed_and_tolerance_met():
+    q = _curve(300, 0.0)
+    fit = fit_auto(q, AutoConfig(tolerance=0.005, end_fit=0.0, min_span=5.0))
+    np.testing.assert_allclose(fit.ctrl[0], q[0], atol=1e-12)
+    np.testing.assert_allclose(fit.ctrl[-1], q[-1], atol=1e-12)
+    assert np.sqrt(np.mean(fit.dist**2)) <= 0.005
+    coarse = fit_auto(q, AutoConfig(tolerance=0.5, end_fit=0.0, min_span=5.0))
+    assert len(coarse.ctrl) < len(fit.ctrl)
+
+
+def test_noise_floor_stops_growth_and_averages_noise():
+    clean = _curve(400, 0.0, seed=1)
+    noisy = clean + np.random.default_rng(2).normal(0, 0.02, clean.shape)
+    fit = fit_auto(noisy, AutoConfig(tolerance=0.001))
+    assert len(fit.ctrl) <= 12  # does not chase the noise down to 1 µm
+    dense = core.BSpline(fit.knots, fit.ctrl, fit.degree)(np.linspace(0, 1, 100_000))
+    from scipy.spatial import cKDTree
+
+    err, _ = cKDTree(dense).query(clean)
+    assert np.sqrt(np.mean(err**2)) < 0.012  # well below the 0.035 mm noise RMS
+
+
+def test_outlier_is_ignored():
+    q = _curve(200, 0.005)
+    q[100] += [0.0, 0.0, 1.5]
+    fit = fit_auto(q, AutoConfig(tolerance=0.01))
+    assert fit.weights[100] == 0.0
+    assert np.sort(fit.dist)[-2] < 0.05
+
+
+def test_curvature_bound_enforced():
+    th = np.linspace(0, np.pi / 2, 150)
+    q = np.c_[40 * np.cos(th), 40 * np.sin(th), np.zeros_like(th)]
+    fit = fit_auto(q, AutoConfig(tolerance=0.01, max_curvature=0.02))
+    k = curvature(fit.knots, fit.ctrl, fit.degree, np.linspace(0, 1, 400))
+    assert k.max() <= 0.02 * 1.02
+    free = fit_auto(q, AutoConfig(tolerance=0.01))
+    assert curvature(free.knots, free.ctrl, 3, np.linspace(0.1, 0.9, 200)).min() > 0.0245
+
+
+def test_plugin_fills_stats_and_carries_labels():
+    q = _curve(300, 0.01)
+    n = np.tile([0.0, 0.0, 1.0], (len(q), 1))
+    w = np.tile([0.0, -1.0, 0.0], (len(q), 1))
+    seam = SeamPoints(
+        "s03-left-step", "step", q, n, w, stringer="s03", side="left", gaps_mm=[[100.0, 120.0]]
+    )
+    c = plugin.run(seam, plugin.params(), RunContext())
+    assert (c.seam_id, c.kind, c.stringer, c.side) == ("s03-left-step", "step", "s03", "left")
+    assert c.fit.gaps_bridged == 1 and 0.9 < c.fit.coverage < 1.0
+    assert 0.005 < c.fit.rms_mm < 0.03 and c.fit.max_mm < 0.08
+    sn, wn = c.normals_at(np.linspace(0, 1, 20))
+    np.testing.assert_allclose(sn, np.tile([0, 0, 1.0], (20, 1)), atol=1e-9)
+    np.testing.assert_allclose(wn, np.tile([0, -1.0, 0], (20, 1)), atol=1e-9)
