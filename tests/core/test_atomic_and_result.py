@@ -31,7 +31,7 @@ from gluekit.atomic import open_atomic
 with open_atomic({str(target)!r}) as fh:
     fh.write("new partial" * 1000)
     fh.flush()
-    os._exit(9)
+    __import__("os")._exit(9)
 """
     proc = subprocess.run([sys.executable, "-c", code], check=False)
     assert proc.returncode == 9
