@@ -2,7 +2,6 @@ gluekit: 1
 name: paper
 description: The seed paper's pipeline (Xu Bin et al. 2022) as published, the accuracy baseline.
 units: mm
-load: {plugin: ply}
 # Paper §3: radius outlier removal (radius 1, 5 neighbours) and a voxel grid of 0.01
 # (as published; at 0.01 mm it keeps nearly every point).
 filters:

@@ -23,10 +23,20 @@ CELLS = {"fanuc_ls": "fanuc-m900ia.yaml", "kuka_krl": "kuka-kr240.yaml"}
 SUFFIXES = {"fanuc_ls": (".ls",), "kuka_krl": (".src", ".dat")}
 
 
+def densify(polyline: np.ndarray, step_mm: float = 0.02) -> np.ndarray:
+    """Points every ``step_mm`` along a polyline, so nearest-point distance ≈ distance to it."""
+    seg = np.diff(polyline, axis=0)
+    n = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=1) / step_mm).astype(int))
+    parts = [
+        a + np.outer(np.arange(k) / k, d) for a, d, k in zip(polyline[:-1], seg, n, strict=True)
+    ]
+    return np.vstack([*parts, polyline[-1:]])
+
+
 def truth_points(scan_id: str) -> np.ndarray:
     stem = scan_id.removesuffix("_bag2")
     truth = json.loads((PANELS / f"{stem}.truth.json").read_text())
-    return np.vstack([np.asarray(s["points"]) for s in truth["seams"]])
+    return np.vstack([densify(np.asarray(s["points"])) for s in truth["seams"]])
 
 
 @pytest.fixture(scope="module", params=sorted(CELLS))

@@ -59,10 +59,21 @@ def _limit_violation(arm: Arm, q: FloatArray) -> FloatArray:
     return (np.maximum(lim[:, 0] - qc, 0.0) + np.maximum(qc - lim[:, 1], 0.0)).sum(axis=-1)
 
 
+def _margin_shortfall(arm: Arm, q: FloatArray, want_deg: float = 20.0) -> FloatArray:
+    """(K,) squared shortfall (deg²) of each solution's joint margins below ``want_deg``."""
+    qc = arm.spec.controller_from_urdf(q)
+    lim = np.asarray(arm.spec.limits_deg, dtype=float)
+    margin = np.minimum(qc - lim[:, 0], lim[:, 1] - qc)
+    return (np.maximum(want_deg - margin, 0.0) ** 2).sum(axis=-1)
+
+
 def solve_start(arm: Arm, target: Any, s: IkSettings) -> IkResult:
     """IK of an isolated pose: the configuration nearest home, within limits if any is.
 
-    Closed form (OPW) when the model has it, else multi-start CLIK.
+    Closed form (OPW) when the model has it, else multi-start CLIK. Among the
+    solutions within limits, one that keeps every joint 20° from its limits is
+    preferred to one nearer home: the path that follows starts with room to move
+    (e.g. the FANUC's J5 on corners leaning towards the robot).
     """
     cands = arm.candidates(target)
     if cands.shape[0] == 0:
@@ -75,7 +86,7 @@ def solve_start(arm: Arm, target: Any, s: IkSettings) -> IkResult:
             return min(results, key=lambda r: r.pos_err_mm + r.rot_err_deg)
         cands = np.array([r.q for r in good])
     cost = (_HOME_WEIGHTS * (cands - arm.home) ** 2).sum(axis=1)
-    cost = cost + 1e3 * _limit_violation(arm, cands)
+    cost = cost + 1e3 * _limit_violation(arm, cands) + 0.1 * _margin_shortfall(arm, cands)
     order = np.argsort(cost)[:4]
     best = arm.clik(target, cands[order[0]], s.max_iter, s.damping)
     for k in order[1:]:

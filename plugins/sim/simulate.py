@@ -3,7 +3,7 @@
 Frames: ``panel`` (see ``geometry``), ``tracker`` = scan frame (random rigid
 pose of the panel, drawn from the seed), ``robot`` (sample cell: z up, the
 panel's skin facing +z, its centre at ``PANEL_IN_ROBOT_MM``, stringers along
-robot y). Hence ``robot_from_tracker = robot_from_panel @ inv(tracker_from_panel)``.
+robot x). Hence ``robot_from_tracker = robot_from_panel @ inv(tracker_from_panel)``.
 """
 
 from __future__ import annotations
@@ -25,9 +25,14 @@ TRUTH_SCHEMA = "gluekit.truth/1"
 
 
 def robot_from_panel() -> FloatArray:
-    """Fixed 4×4 of the sample cell: panel x → robot +y, panel z → robot +z."""
-    rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    return make_transform(rot, PANEL_IN_ROBOT_MM)
+    """Fixed 4×4 of the sample cell: panel axes = robot axes, centre at ``PANEL_IN_ROBOT_MM``.
+
+    The stringers run along robot x, away from the robot. Why not across (along
+    y): a corner's tool axis then leans towards or away from the robot, and a
+    straight gun leaning 45° towards it needs J5 at ~124° of the FANUC's ±125°;
+    leaning sideways keeps every wrist joint well inside its limits.
+    """
+    return make_transform(np.eye(3), PANEL_IN_ROBOT_MM)
 
 
 def random_tracker_from_panel(spec: PanelSpec, rng: np.random.Generator) -> FloatArray:

@@ -18,6 +18,6 @@ post:
   trigger: path                 # TRIGGER WHEN PATH=-d (mm); or distance (DISTANCE=1 DELAY=-t ms)
 calibration:
   robot_from_tracker: ../../samples/calibration/robot_from_tracker.yaml
-  flange_from_tcp: ../../samples/calibration/flange_from_tcp.yaml
+  flange_from_tcp: ../../samples/calibration/flange_from_tcp_kuka.yaml
 upload: null                    # KUKA controllers have no standard FTP server
 plugin_paths: []

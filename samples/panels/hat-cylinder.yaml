@@ -1,5 +1,7 @@
 # Two hat stringers on a fuselage-like cylinder (hoop radius 1800 mm). s00 has foot
 # flanges (two step seams); s01 has none, so its outer walls meet the skin (two web seams).
+# Scanned denser (1.0 mm lines, 0.3 mm points): the foot-flange steps beside a sloped hat
+# wall are short and, at 1.5 mm line pitch, too sparse to place one seam within 0.1 mm.
 gluekit: 1
 name: hat-cylinder
 seed: 202
@@ -7,7 +9,7 @@ skin: {shape: cylinder, hoop_radius_mm: 1800, length_mm: 150, sag_mm: 0.5}
 stringers:
   - {profile: hat, bow_mm: 1.0}
   - {profile: hat, foot_width_mm: 0, bow_mm: -1.5, crown_width_mm: 26}
-scanner: {line_pitch_mm: 1.5, point_pitch_mm: 0.4, tilts_deg: [-30, 30]}
+scanner: {line_pitch_mm: 1.0, point_pitch_mm: 0.3, tilts_deg: [-30, 30]}
 outputs: {formats: [ply]}
 # The sample cell's tracker stays put (samples/calibration/truth.json); panels come and go.
 tracker:

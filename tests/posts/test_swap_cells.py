@@ -36,9 +36,11 @@ def test_sample_cells_validate(name):
     cell = _cell(name)
     assert cell["gluekit"] == 1 and cell["name"] == name[:-5]
     _post_of(cell)
+    # one tracker calibration for the cell; the TCP file is in the maker's flange convention
+    tcp = "flange_from_tcp_kuka.yaml" if name.startswith("kuka") else "flange_from_tcp.yaml"
     assert cell["calibration"] == {
         "robot_from_tracker": "../../samples/calibration/robot_from_tracker.yaml",
-        "flange_from_tcp": "../../samples/calibration/flange_from_tcp.yaml",
+        "flange_from_tcp": f"../../samples/calibration/{tcp}",
     }
     if cell.get("upload"):
         opts = dict(cell["upload"])

@@ -114,11 +114,11 @@ def test_truth_moves_with_the_cloud_and_lands_in_the_robot_cell() -> None:
         in_panel.append(seam)
         rft = np.array(s.truth["robot_from_tracker"])
         robot_pts = apply_transform(rft, s.points)
-        # skin faces +z, centred near (1800, 0, 400) mm; stringers along robot y
+        # skin faces +z, centred near (1800, 0, 400) mm; stringers along robot x
         assert np.median(robot_pts, axis=0) == pytest.approx([1800, 0, 400], abs=40)
         seam_r = apply_transform(rft, np.array(s.truth["seams"][0]["points"]))
         direction = seam_r[-1] - seam_r[0]
-        assert abs(direction[1]) / np.linalg.norm(direction) > 0.999
+        assert abs(direction[0]) / np.linalg.norm(direction) > 0.999
         # scan points lie along the truth seam (1 mm line pitch; gaps allowed)
         dist, _ = cKDTree(s.points).query(np.array(s.truth["seams"][0]["points"]))
         assert np.median(dist) < 0.5
