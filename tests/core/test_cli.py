@@ -43,3 +43,10 @@ def test_run_exit_codes(tmp_path: Path, sample_ply: Path) -> None:
     recipe.write_text("gluekit: 1\nfilters: [{plugin: voxel_grid, size_mm: 0.5}]\n")
     assert main(["run", str(sample_ply), "--recipe", str(recipe), "-o", str(tmp_path)]) == 1
     assert main(["run", str(sample_ply), "--recipe", str(tmp_path / "none.yaml")]) == 2
+
+
+def test_recipe_reference_is_current(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["plugins", "--markdown"]) == 0
+    generated = capsys.readouterr().out
+    on_disk = (REPO / "docs" / "recipe-reference.md").read_text()
+    assert generated == on_disk, "run `make reference` to regenerate docs/recipe-reference.md"
