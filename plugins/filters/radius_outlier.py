@@ -41,9 +41,15 @@ def _dense_cells(points: np.ndarray, edge_mm: float, k: int) -> np.ndarray:
 
 def run(cloud: Cloud, params: RadiusOutlierParams, ctx: RunContext) -> Cloud:
     """Return the cloud without isolated points."""
-    tree = cKDTree(cloud.points, balanced_tree=False, compact_nodes=False)
-    counts = tree.query_ball_point(cloud.points, r=params.radius_mm, workers=-1, return_length=True)
-    keep = np.asarray(counts) - 1 >= params.min_neighbors
+    k = params.min_neighbors + 1  # the point itself is its own nearest neighbour
+    keep = _dense_cells(cloud.points, params.radius_mm / np.sqrt(3.0), k)
+    rest = np.flatnonzero(~keep)
+    if rest.size:
+        tree = cKDTree(cloud.points, balanced_tree=False, compact_nodes=False)
+        dist, _ = tree.query(
+            cloud.points[rest], k=[k], distance_upper_bound=params.radius_mm, workers=-1
+        )
+        keep[rest] = np.isfinite(dist[:, 0])
     if not keep.any():
         raise StageError(
             f"radius_outlier removed every point (radius_mm={params.radius_mm}, "

@@ -93,3 +93,19 @@ def test_crop_box_and_band() -> None:
     band = f.run(Cloud(pts), f.params(mode="band", axis=(1, 0, 0), low_mm=1, high_mm=30),
                  RunContext())
     assert np.allclose(band.points, pts[1:])
+
+
+def test_radius_outlier_matches_brute_force_neighbour_counts() -> None:
+    from scipy.spatial.distance import cdist
+
+    from gluekit.api import Cloud
+
+    rng = np.random.default_rng(3)
+    pts = np.vstack([rng.uniform(0, 6, (1500, 3)) * [1, 1, 0.1], rng.uniform(-5, 11, (60, 3))])
+    f = get_plugin("filter", "radius_outlier")
+    for radius, need in ((0.4, 3), (1.0, 5), (2.0, 12)):
+        out = f.run(Cloud(pts), f.params(radius_mm=radius, min_neighbors=need), RunContext())
+        counts = (cdist(pts, pts) <= radius).sum(axis=1) - 1
+        expected = pts[counts >= need]
+        assert len(out) == len(expected)
+        assert np.array_equal(out.points, expected)
