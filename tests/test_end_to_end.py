@@ -80,3 +80,30 @@ def test_seams_lie_on_the_truth(batch) -> None:
         assert dist.max() < 0.5, row["scan_id"]
         back, _ = cKDTree(found).query(truth)
         assert np.mean(back < 0.5) > 0.95, f"{row['scan_id']}: recall {np.mean(back < 0.5)}"
+
+
+def test_programs_parse_back_with_the_clean_room_parsers(batch) -> None:
+    """Every sample program is valid in its language; its poses match what the check ran.
+
+    The reach check compared the post's own read-back with the plan (≤ 0.01 mm/0.01°,
+    else a `readback` failure holds the scan); here an independent parser reads the same
+    text and must find the same number of poses, all inside the robot's workspace.
+    """
+    from posts.parsers import parse_krl, parse_ls
+
+    post, out, summary = batch
+    for row in summary.rows:
+        folder = out / row["dir"] / "programs"
+        result = json.loads((out / row["dir"] / "result.json").read_text())
+        checked = int(result["checks"][0]["metrics"]["poses"])
+        if post == "fanuc_ls":
+            listings = [parse_ls(p.read_bytes().decode()) for p in sorted(folder.glob("*.LS"))]
+        else:
+            listings = [
+                parse_krl(p.read_text(), p.with_suffix(".dat").read_text())
+                for p in sorted(folder.glob("*.src"))
+            ]
+        poses = np.array([pose for lst in listings for pose in lst.positions.values()])
+        assert len(poses) == checked, row["scan_id"]
+        reach = np.linalg.norm(poses[:, :3, 3], axis=1)
+        assert (reach > 1000).all() and (reach < 2900).all(), row["scan_id"]
