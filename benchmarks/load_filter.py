@@ -46,9 +46,10 @@ def main() -> None:
         t0 = time.perf_counter()
         cloud = ply.run(path, ply.params(), ctx)
         rows.append(("load ply (binary f4)", args.points, len(cloud), time.perf_counter() - t0))
+        # the recipes' chain (recipes/*-stringer.yaml): voxel first, then outliers
         for name, params in (
-            ("voxel_grid", {"size_mm": 0.2}),
-            ("radius_outlier", {"radius_mm": 1.0, "min_neighbors": 5}),
+            ("voxel_grid", {"size_mm": 0.35}),
+            ("radius_outlier", {"radius_mm": 2.0, "min_neighbors": 5}),
         ):
             f = get_plugin("filter", name)
             n_in = len(cloud)
@@ -57,9 +58,17 @@ def main() -> None:
             rows.append((f"{name} {params}", n_in, len(cloud), time.perf_counter() - t0))
         f = get_plugin("filter", "radius_outlier")
         full = ply.run(path, ply.params(), ctx)
-        t0 = time.perf_counter()
-        f.run(full, f.params(radius_mm=1.0, min_neighbors=5), ctx)
-        rows.append(("radius_outlier on all points", len(full), 0, time.perf_counter() - t0))
+        for radius in (1.0, 2.0):  # the paper's 1 mm, and the recipes' 2 mm, unfiltered input
+            t0 = time.perf_counter()
+            kept = f.run(full, f.params(radius_mm=radius, min_neighbors=5), ctx)
+            rows.append(
+                (
+                    f"radius_outlier {radius} mm / 5 on all points",
+                    len(full),
+                    len(kept),
+                    time.perf_counter() - t0,
+                )
+            )
     print(f"{'stage':58} {'in':>10} {'out':>10} {'s':>7}")
     for name, n_in, n_out, sec in rows:
         print(f"{name:58} {n_in:>10} {n_out:>10} {sec:>7.2f}")

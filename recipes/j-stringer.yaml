@@ -3,10 +3,11 @@ name: j-stringer
 description: "J stringers: the two foot-flange steps (web and top flange never sealed)."
 units: mm
 filters:
-  # 2 mm / 5 neighbours: removes isolated outliers and stray points, and keeps the
-  # sparse edges of a coarse scan (1.5 mm line pitch) that 1 mm would strip.
+  # Voxel first (0.35 mm: seam accuracy unchanged in benchmarks/seams.py, half the points
+  # for every later stage), then 2 mm / 5 neighbours: removes isolated outliers and stray
+  # points, and keeps the sparse edges of a coarse scan (1.5 mm line pitch).
+  - {plugin: voxel_grid, size_mm: 0.35}
   - {plugin: radius_outlier, radius_mm: 2.0, min_neighbors: 5}
-  - {plugin: voxel_grid, size_mm: 0.2}
 extract: {plugin: corner, min_wall_mm: 1.5, max_wall_mm: 8.0, max_gap_mm: 30}
 fit: {plugin: bspline, tolerance_mm: 0.02, parametrisation: chord, corrections: 2}
 frames: {plugin: bisector}

@@ -81,7 +81,17 @@ class Clearance:
         origin, axis = poses[:, :3, 3], poses[:, :3, 2]
         samples = origin[:, None, :] + z[None, :, None] * axis[:, None, :]
         bound = radius + self.gun.cap_mm + spacing
-        _, idx = self.tree.query(samples.reshape(-1, 3), k=k, distance_upper_bound=bound)
+        flat = samples.reshape(-1, 3)
+        # Most samples of a gun held clear of the panel have no point within the bound: a
+        # cheap 1-nearest query finds them, and only the others need the k-nearest query
+        # (identical result: a sample with no point in the bound gets no candidates).
+        near, _ = self.tree.query(flat, k=1, distance_upper_bound=bound, workers=-1)
+        idx = np.full((flat.shape[0], k), len(self.points))
+        some = np.isfinite(near)
+        if some.any():
+            _, idx[some] = self.tree.query(
+                flat[some], k=k, distance_upper_bound=bound, workers=-1
+            )
         idx = idx.reshape(poses.shape[0], -1)
         valid = idx < len(self.points)
         rel = self.points[np.where(valid, idx, 0)] - origin[:, None, :]

@@ -11,11 +11,14 @@ from gluekit.cli import main
 REPO = Path(__file__).resolve().parents[2]
 
 
-def test_check_reports_both_problems_exit_2(tmp_path: Path,
-                                            capsys: pytest.CaptureFixture[str]) -> None:
+def test_check_reports_both_problems_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bad = tmp_path / "bad.yaml"
-    bad.write_text("gluekit: 1\nfilters:\n  - {plugin: radius_outlire}\n"
-                   "  - {plugin: voxel_grid, size_mm: big}\n")
+    bad.write_text(
+        "gluekit: 1\nfilters:\n  - {plugin: radius_outlire}\n"
+        "  - {plugin: voxel_grid, size_mm: big}\n"
+    )
     assert main(["check", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2
@@ -45,8 +48,17 @@ def test_run_exit_codes(tmp_path: Path, sample_ply: Path) -> None:
     assert main(["run", str(sample_ply), "--recipe", str(tmp_path / "none.yaml")]) == 2
 
 
-def test_recipe_reference_is_current(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["plugins", "--markdown"]) == 0
-    generated = capsys.readouterr().out
+def test_recipe_reference_is_current() -> None:
+    import subprocess
+    import sys
+
+    # a fresh process: other tests add local plugin folders to this one's registry
+    proc = subprocess.run(
+        [sys.executable, "-m", "gluekit.cli", "plugins", "--markdown"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    generated = proc.stdout
     on_disk = (REPO / "docs" / "recipe-reference.md").read_text()
     assert generated == on_disk, "run `make reference` to regenerate docs/recipe-reference.md"
