@@ -239,8 +239,9 @@ def _seam_entries(st: ScanState) -> list[dict[str, Any]]:
             process = None
             if path is not None:
                 speed = meta.get("speed_mm_s")
-                if speed is None and path.speed_mm_s is not None:
-                    speed = float(np.nanmax(path.speed_mm_s))
+                bead = np.array([r == "bead" for r in path.roles])
+                if speed is None and path.speed_mm_s is not None and bead.any():
+                    speed = float(np.median(path.speed_mm_s[bead]))  # not the air moves
                 process = {
                     "speed_mm_s": speed,
                     "volume_ml": meta.get("volume_ml"),

@@ -70,6 +70,18 @@ def test_programs_and_reports_written(batch) -> None:
         assert (folder / "report.html").stat().st_size > 100_000
 
 
+def test_one_seam_per_true_corner(batch) -> None:
+    _, _, summary = batch
+    for row in summary.rows:
+        stem = row["scan_id"].removesuffix("_bag2")
+        truth = json.loads((PANELS / f"{stem}.truth.json").read_text())
+        assert len(row["seams"]) == len(truth["seams"]), row["scan_id"]
+        kinds = sorted(s["kind"] for s in row["seams"])
+        assert kinds == sorted(s["kind"] for s in truth["seams"]), row["scan_id"]
+        for seam in row["seams"]:
+            assert seam["process"]["speed_mm_s"] == 100.0  # the bead speed, not air moves
+
+
 def test_seams_lie_on_the_truth(batch) -> None:
     _, _, summary = batch
     for row in summary.rows:
