@@ -3,7 +3,9 @@
 10 seams of 1000 poses (1 mm apart, tool tilted ±15° and turning along the
 seam) around (1800, 0, 400) mm in the robot frame, a 300 mm straight gun.
 Rows: IK + limits + speeds only, and with the gun clearance against a
-synthetic 0.5 mm-grid skin cloud. Target ≤ 2 s per 10 000 poses.
+synthetic 0.5 mm-grid skin cloud 60 mm below the TCP (every gun sample far
+from it) and 5 mm below (the nozzle 12 mm off it: the k-nearest path taken
+everywhere). Target ≤ 2 s per 10 000 poses.
 
 Run: ``.venv/bin/python benchmarks/reach.py``
 """
@@ -39,33 +41,42 @@ def seams(n_seams: int = 10, n: int = 1000) -> list[ToolPath]:
     return out
 
 
-def skin_cloud() -> Cloud:
+def skin_cloud(below_mm: float = 60.0) -> Cloud:
+    """Skin following the seams' height profile, ``below_mm`` under the TCPs (mm)."""
     gx, gy = np.meshgrid(np.arange(1450.0, 2150.0, 0.5), np.arange(-520.0, 520.0, 0.5))
-    z = 400.0 + 20.0 * np.sin((gy + 500.0) / 200.0) - 60.0
+    z = 400.0 + 20.0 * np.sin((gy + 500.0) / 200.0) - below_mm
     return Cloud(np.c_[gx.ravel(), gy.ravel(), z.ravel()], frame="robot")
 
 
 def main() -> None:
     paths = seams()
     n_poses = sum(len(p.s_mm) for p in paths)
-    cloud = skin_cloud()
+    far, near = skin_cloud(60.0), skin_cloud(5.0)
     rows = []
     for name in sorted(MODELS):
         cal = {"flange_from_tcp": straight_flange_from_tcp(MODELS[name], 300.0)}
-        for label, c in (("ik+limits+speeds", None), (f"+clearance ({len(cloud)} pts)", cloud)):
+        cases = (
+            ("ik+limits+speeds", None),
+            (f"+clearance, skin 60 mm ({len(far)})", far),
+            (f"+clearance, skin 5 mm ({len(near)})", near),
+        )
+        for label, c in cases:
             ctx = RunContext(calibration=dict(cal), cloud=c)
             t0 = time.perf_counter()
             rep = plugin.run(paths, [], ReachParams(model=name), ctx)
             dt = time.perf_counter() - t0
-            rows.append(
-                (name, label, n_poses, dt, rep.metrics.get("reachable_pct", 0.0), len(rep.failures))
-            )
+            pct = rep.metrics.get("reachable_pct", 0.0)
+            clr = rep.metrics.get("min_clearance_mm", float("nan"))
+            rows.append((name, label, n_poses, dt, pct, len(rep.failures), clr))
     print(
-        f"{'model':22} {'what':28} {'poses':>6} {'time s':>7} {'µs/pose':>8} "
-        f"{'reach %':>7} {'fails':>5}"
+        f"{'model':22} {'what':34} {'poses':>6} {'time s':>7} {'µs/pose':>8} "
+        f"{'reach %':>7} {'fails':>5} {'min clr mm':>10}"
     )
-    for name, label, n, dt, pct, nf in rows:
-        print(f"{name:22} {label:28} {n:6d} {dt:7.2f} {1e6 * dt / n:8.1f} {pct:7.1f} {nf:5d}")
+    for name, label, n, dt, pct, nf, clr in rows:
+        print(
+            f"{name:22} {label:34} {n:6d} {dt:7.2f} {1e6 * dt / n:8.1f} {pct:7.1f} {nf:5d} "
+            f"{clr:10.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -36,9 +36,14 @@ CELL = REPO / "recipes" / "cells" / "fanuc-m900ia.yaml"
 def make_scan(points: float, folder: Path) -> tuple[Path, int]:
     """Simulate 3 Z stringers (6 step seams), long enough for ~``points`` points."""
     length = float(np.clip(600.0 * points / 1.8e6, 100.0, 5000.0))
-    scan = simulate_panel(
-        PanelSpec.example(profile="z", skin="cylinder", stringers=3, length_mm=length), seed=11
+    spec = PanelSpec.example(profile="z", skin="cylinder", stringers=3, length_mm=length)
+    # scanned from the sample cell's tracker, so the panel lies in front of its robot
+    truth = json.loads((REPO / "samples" / "calibration" / "truth.json").read_text())
+    fixed = tuple(tuple(row) for row in truth["robot_from_tracker"])
+    spec = spec.model_copy(
+        update={"tracker": spec.tracker.model_copy(update={"robot_from_tracker": fixed})}
     )
+    scan = simulate_panel(spec, seed=11)
     path = write_ply(folder / "panel.ply", scan.points)
     (folder / "panel.truth.json").write_text(json.dumps(scan.truth))
     return path, len(scan.points)

@@ -13,6 +13,8 @@ Outputs::
     centre_sigma_mm     1-σ in-plane centre uncertainty from the fit
     arc_coverage_deg    angle of the edge actually seen (partial views < 360)
     n_face_points, n_edge_points
+    n_side_points       side-surface points behind the face used for the axis (step 5)
+    side_rms_mm         their rms distance to the fitted surface of revolution (nan: unused)
     warnings            list of text
 
 Method (paper §2.2, Fig. 5):
@@ -32,6 +34,13 @@ Method (paper §2.2, Fig. 5):
    bins have their farthest point on the circle (rejects the bore and the chord of a
    stripe edge); least squares on the farthest point per bin; then the blurred-disk
    likelihood of ``_edge.edge_mle`` on the bins that show the edge.
+5. The side surface (cone) up to ``side_depth_mm`` behind the face: a surface of
+   revolution (axis free to tilt, radius quadratic in depth) fitted to it gives a
+   second centre where its axis crosses the plane; both are merged by their
+   covariances (``_side.refine_with_side``). Why: on a partial view the edge arc fixes
+   the centre badly along the missing direction (it trades off against the radius:
+   0.035 mm errors at 180-230° of arc), while the side carries ten times the points;
+   on the benchmark the side axis is 3-6x closer to the truth than the edge alone.
 
 Why only points on or in front of the plane feed the circle (``back_sigmas``): cone
 points just behind the rim would widen the edge on the side the scanner sees and
@@ -54,13 +63,13 @@ from scipy.spatial import cKDTree
 
 from gluekit.api import Cloud, Params, Plugin, RunContext, StageError
 
-from ._edge import edge_mle
 from ._geometry import (
-    circle_geometric,
     local_normals,
     plane_basis,
     plane_fit,
 )
+from ._outer import outer_circle
+from ._side import refine_with_side
 
 FloatArray = NDArray[np.float64]
 
@@ -102,6 +111,15 @@ class NozzleCircleParams(Params):
     )
     max_variation: float = Field(
         0.02, gt=0, le=0.33, description="Surface variation above which a point is an edge."
+    )
+    side_depth_mm: float = Field(
+        6.0,
+        ge=0,
+        le=50,
+        description="Depth of the side surface behind the face fitted for the axis (0: edge only).",
+    )
+    edge_sigma_scale: float = Field(
+        3.0, ge=1, le=20, description="Factor on the edge fit's σ when merged with the side axis."
     )
 
 
@@ -215,87 +233,6 @@ def _face(
     return points[:0], points[:0], np.zeros(3), np.zeros(3), notes
 
 
-def _edge_points(xy: FloatArray, centre: FloatArray, n_bins: int) -> FloatArray:
-    """Farthest point from ``centre`` in each of ``n_bins`` angular bins: (B, 2)."""
-    rel = xy - centre
-    ang = np.arctan2(rel[:, 1], rel[:, 0])
-    b = np.minimum(((ang + np.pi) / (2 * np.pi) * n_bins).astype(int), n_bins - 1)
-    rad = np.hypot(rel[:, 0], rel[:, 1])
-    order = np.lexsort((-rad, b))
-    first = np.concatenate([[True], b[order][1:] != b[order][:-1]])
-    return xy[order[first]]
-
-
-def _boundary(xy: FloatArray, spacing: float) -> FloatArray:
-    """Points on the boundary of a 2-D point set: their neighbours lie to one side."""
-    rho = 3.0 * spacing
-    tree = cKDTree(xy)
-    nbrs = tree.query_ball_point(xy, rho)
-    shift = np.array(
-        [np.linalg.norm(xy[nb].mean(axis=0) - p) for nb, p in zip(nbrs, xy, strict=True)]
-    )
-    return xy[shift > 0.25 * rho]
-
-
-def _ransac_circle(
-    bnd: FloatArray, xy: FloatArray, tol: float, rng: np.random.Generator
-) -> tuple[FloatArray, float]:
-    """Outer circle (centre, radius) from circles through 3 boundary points.
-
-    Score: how many of 72 angular bins round the candidate have their farthest face
-    point on it (within ``tol``). Circles on the bore or on a stripe-edge chord leave
-    face points outside or fall short of the farthest ones, and score low.
-    """
-    best, best_score = (np.zeros(2), 0.0), -1
-    if len(bnd) < 3:
-        return best
-    sub = xy[rng.choice(len(xy), min(len(xy), 1500), replace=False)]
-    for _ in range(300):
-        three = bnd[rng.choice(len(bnd), 3, replace=False)]
-        a = 2 * (three[1:] - three[0])
-        if abs(np.linalg.det(a)) < 1e-9:
-            continue
-        centre = np.linalg.solve(a, np.sum(three[1:] ** 2 - three[0] ** 2, axis=1))
-        radius = float(np.linalg.norm(three[0] - centre))
-        far = _edge_points(sub, centre, 72)
-        score = int(np.sum(np.abs(np.linalg.norm(far - centre, axis=1) - radius) < tol))
-        if score > best_score:
-            best, best_score = (centre, radius), score
-    return best
-
-
-def _circle(
-    xy: FloatArray, spacing: float, bin_spacings: float, mle: bool = True
-) -> tuple[FloatArray, float, FloatArray, FloatArray, FloatArray, float]:
-    """Outer circle of the face (2-D): (centre, radius, edge points, residuals, cov, arc deg).
-
-    RANSAC on the boundary points finds the outer circle among bore and stripe-edge
-    boundaries; then twice: farthest point per angular bin around the current centre,
-    least-squares circle on the bins that agree; then (``mle``) the likelihood fit of
-    ``_edge.edge_mle`` on the bins that show the edge.
-    """
-    rng = np.random.default_rng(0)
-    bnd = _boundary(xy, spacing)
-    centre, radius = _ransac_circle(bnd, xy, 2.0 * spacing, rng)
-    if radius <= 0:
-        raise ValueError("no circular outer edge found")
-    n_bins = int(np.clip(2 * np.pi * radius / (bin_spacings * spacing), 36, 720))
-    for _ in range(2):
-        edge = _edge_points(xy, centre, n_bins)
-        res = np.linalg.norm(edge - centre, axis=1) - radius
-        scale = max(1.4826 * np.median(np.abs(res)), 0.5 * spacing)
-        edge = edge[np.abs(res) < 3.0 * scale]
-        centre, radius, res, cov = circle_geometric(edge, centre, radius)
-    ang = np.arctan2(edge[:, 1] - centre[1], edge[:, 0] - centre[0])
-    seen = np.zeros(n_bins, bool)
-    seen[np.minimum(((ang + np.pi) / (2 * np.pi) * n_bins).astype(int), n_bins - 1)] = True
-    if mle:
-        band = min(max(6.0 * spacing, 0.3), 0.4 * radius)
-        centre, radius, _, cov = edge_mle(xy, centre, radius, seen, band, 0.5 * spacing)
-    res = np.linalg.norm(edge - centre, axis=1) - radius
-    return centre, radius, edge, res, cov, 360.0 * seen.mean()
-
-
 def _adapt(
     p: NozzleCircleParams, variation: FloatArray, local_rms: FloatArray, k: int
 ) -> tuple[NozzleCircleParams, float]:
@@ -341,12 +278,20 @@ def run(inputs: dict[str, Any], params: NozzleCircleParams, ctx: RunContext) -> 
     basis = plane_basis(n)
     xy = (front - c) @ basis.T
     try:
-        centre2, radius, _, res, cov, cover = _circle(
+        centre2, radius, _, res, cov, cover = outer_circle(
             xy, spacing, params.edge_bin_spacings, params.method == "likelihood"
         )
     except ValueError as err:
         raise StageError(f"{name}: {err} on the end face ({len(face)} points)") from err
-    return _result(name, face, c, n, basis, centre2, radius, cover, res, cov, params, ctx)
+    local = np.column_stack([(pts - c) @ basis.T, (pts - c) @ n])
+    centre2, cov2, side, more = refine_with_side(
+        local, centre2, radius, cov[:2, :2], noise, params.side_depth_mm, params.edge_sigma_scale
+    )
+    out = _result(name, face, c, n, basis, centre2, radius, cover, res, cov2, params, ctx)
+    for note in more:
+        ctx.warn(f"{name}: {note}")
+        out["warnings"].append(f"{name}: {note}")
+    return {**out, "n_side_points": int(side["side_points"]), "side_rms_mm": side["side_rms_mm"]}
 
 
 def _result(

@@ -42,24 +42,35 @@ class GunShape:
 class Clearance:
     """Gun-to-cloud clearance for batches of TCP poses.
 
-    points : (N, 3) cloud points, mm, in the same frame as the poses.
+    points : (N, 3) cloud points, mm, in the cloud's frame.
     region_mm : (2, 3) box (min, max corners) of the TCP positions to be
-        checked; points farther than the gun's reach from it are dropped.
+        checked, robot frame; points farther than the gun's reach from it are dropped.
+    robot_from_cloud : 4×4 (mm) mapping the cloud into the robot frame of the
+        poses; None when the cloud is already in it. Only the points near the
+        region are mapped.
     """
 
-    def __init__(self, points: FloatArray, gun: GunShape, region_mm: FloatArray) -> None:
+    def __init__(
+        self,
+        points: FloatArray,
+        gun: GunShape,
+        region_mm: FloatArray,
+        robot_from_cloud: FloatArray | None = None,
+    ) -> None:
         pad = gun.reach_mm + gun.cap_mm
         lo, hi = np.asarray(region_mm[0]) - pad, np.asarray(region_mm[1]) + pad
         pts = np.asarray(points, dtype=float)
-        pts = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]
-        if gun.voxel_mm > 0 and len(pts):
-            cells = np.floor((pts - lo) / gun.voxel_mm).astype(np.int64)
-            dims = cells.max(axis=0) + 1
-            keys = np.ravel_multi_index(cells.T, tuple(int(d) for d in dims))
-            pts = pts[np.unique(keys, return_index=True)[1]]
-        self.points = np.ascontiguousarray(pts)
+        if robot_from_cloud is not None:
+            pts = _to_robot(pts, np.asarray(robot_from_cloud, dtype=float), lo, hi)
+        voxel = gun.voxel_mm if gun.voxel_mm > 0 else 0.0
+        self.points = np.ascontiguousarray(_thin(pts, lo, hi, voxel))
         self.gun = gun
-        self.tree = cKDTree(self.points) if len(self.points) else None
+        # An unbalanced tree builds in less than half the time; queries are as fast here.
+        self.tree = (
+            cKDTree(self.points, balanced_tree=False, compact_nodes=False)
+            if len(self.points)
+            else None
+        )
 
     def __call__(self, poses: FloatArray, chunk: int = 2000) -> FloatArray:
         """(M,) clearance (mm, capped at ``cap_mm``) of (M, 4, 4) TCP poses."""
@@ -78,26 +89,84 @@ class Clearance:
         z_near, z_far, radius = seg
         spacing = float(np.clip(radius, 1.0, 10.0))
         z = np.linspace(z_near, z_far, int(np.ceil(abs(z_far - z_near) / spacing)) + 1)
+        half = 0.5 * abs(z[1] - z[0]) if len(z) > 1 else 0.0
         origin, axis = poses[:, :3, 3], poses[:, :3, 2]
         samples = origin[:, None, :] + z[None, :, None] * axis[:, None, :]
-        bound = radius + self.gun.cap_mm + spacing
         flat = samples.reshape(-1, 3)
-        # Most samples of a gun held clear of the panel have no point within the bound: a
-        # cheap 1-nearest query finds them, and only the others need the k-nearest query
-        # (identical result: a sample with no point in the bound gets no candidates).
-        near, _ = self.tree.query(flat, k=1, distance_upper_bound=bound, workers=-1)
-        idx = np.full((flat.shape[0], k), len(self.points))
-        some = np.isfinite(near)
-        if some.any():
-            _, idx[some] = self.tree.query(
-                flat[some], k=k, distance_upper_bound=bound, workers=-1
+        cap = self.gun.cap_mm
+        # Pass 1: the nearest point of every sample; its exact distance bounds the pose's
+        # clearance from above. A point whose distance to the axis is d lies within d + half
+        # of some sample, so a sample whose nearest point is farther than the pose's bound
+        # plus ``half`` cannot hold a closer point: only the others get the k-nearest query.
+        near, idx1 = self.tree.query(
+            flat, k=1, distance_upper_bound=radius + cap + half, workers=-1
+        )
+        near = near.reshape(poses.shape[0], -1)
+        best = self._exact(idx1.reshape(poses.shape[0], -1), origin, axis, z_near, z_far)
+        best = np.minimum(best, radius + cap)
+        need = (near - half < best[:, None]).ravel()
+        if need.any():
+            idx = np.full((flat.shape[0], k), len(self.points))
+            _, idx[need] = self.tree.query(
+                flat[need], k=k, distance_upper_bound=radius + cap + half, workers=-1
             )
-        idx = idx.reshape(poses.shape[0], -1)
+            idx = idx.reshape(poses.shape[0], -1)
+            best = np.minimum(best, self._exact(idx, origin, axis, z_near, z_far))
+        return np.minimum(best - radius, cap)
+
+    def _exact(
+        self, idx: NDArray[np.intp], origin: FloatArray, axis: FloatArray, z0: float, z1: float
+    ) -> FloatArray:
+        """(M,) least exact distance (mm) of points ``idx`` (M, K) to each pose's axis segment.
+
+        Indices equal to ``len(points)`` (no neighbour) give +inf.
+        """
         valid = idx < len(self.points)
         rel = self.points[np.where(valid, idx, 0)] - origin[:, None, :]
         u = np.einsum("mkj,mj->mk", rel, axis)
         r2 = np.einsum("mkj,mkj->mk", rel, rel)
-        zc = np.clip(u, min(z_near, z_far), max(z_near, z_far))
-        dist = np.sqrt(np.maximum(r2 - u * u, 0.0) + (u - zc) ** 2) - radius
-        dist = np.where(valid, dist, self.gun.cap_mm)
-        return np.minimum(dist.min(axis=1), self.gun.cap_mm)
+        zc = np.clip(u, min(z0, z1), max(z0, z1))
+        dist = np.sqrt(np.maximum(r2 - u * u, 0.0) + (u - zc) ** 2)
+        return np.where(valid, dist, np.inf).min(axis=1)
+
+
+def _thin(pts: FloatArray, lo: FloatArray, hi: FloatArray, voxel_mm: float) -> FloatArray:
+    """Points (N, 3) inside the box [lo, hi], one per ``voxel_mm`` cube (0: all), mm.
+
+    Cell indices per axis (cheaper than an (N, 3) floor and ``ravel_multi_index``);
+    the kept point of a cube is its first in input order.
+    """
+    if len(pts) == 0:
+        return pts.reshape(0, 3)
+    step = voxel_mm if voxel_mm > 0 else 1.0
+    dims = np.floor((hi - lo) / step).astype(np.int64) + 1
+    inside = np.ones(len(pts), dtype=bool)
+    key = np.zeros(len(pts), dtype=np.int64)
+    for j in range(3):
+        c = pts[:, j] - lo[j]
+        inside &= (c >= 0.0) & (pts[:, j] <= hi[j])
+        cell = (c * (1.0 / step)).astype(np.int64)
+        key = key * dims[j] + cell
+    if voxel_mm <= 0:
+        return pts[inside]
+    first = np.unique(key[inside], return_index=True)[1]
+    return pts[np.flatnonzero(inside)[first]]
+
+
+def _to_robot(pts: FloatArray, robot_from_cloud: FloatArray, lo: FloatArray, hi: FloatArray):
+    """Cloud points (N, 3) near the robot-frame box [lo, hi], mapped to the robot frame.
+
+    The box's corners mapped into the cloud frame bound a larger axis-aligned box
+    there; points outside it cannot be in [lo, hi] and are dropped before mapping.
+    """
+    corners = np.array(
+        [[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])]
+    )
+    rot, t = robot_from_cloud[:3, :3], robot_from_cloud[:3, 3]
+    local = (corners - t) @ rot  # cloud_from_robot applied to the corners
+    c_lo, c_hi = local.min(axis=0), local.max(axis=0)
+    keep = np.ones(len(pts), dtype=bool)
+    for j in range(3):
+        keep &= (pts[:, j] >= c_lo[j]) & (pts[:, j] <= c_hi[j])
+    sub = pts[keep]
+    return np.einsum("ij,nj->ni", rot, sub) + t

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from gluekit_plugins.checks._opw import opw_config, opw_forward, opw_inverse
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dgesv, dgetrf
 
 from gluekit.api import StageError, invert_transform
 
@@ -116,7 +117,11 @@ class Arm:
         return [self.pin.SE3(t[:3, :3], t[:3, 3]) for t in urdf]
 
     def clik(self, target: Any, q: FloatArray, max_iter: int, damping: float) -> IkResult:
-        """Damped least-squares IK from seed ``q``; converges to 1e-4 mm / 1e-5 rad."""
+        """Damped least-squares IK from seed ``q``; converges to 1e-4 mm / 1e-5 rad.
+
+        The 6×6 solve and determinant go straight to LAPACK (``dgesv``/``dgetrf``):
+        NumPy's wrappers cost more than the arithmetic at this size.
+        """
         pin, model, data, fid = self.pin, self.model, self.data, self.fid
         q = np.array(q, dtype=float)
         eye = np.eye(6) * damping
@@ -129,11 +134,11 @@ class Arm:
             if pos < 1e-14 and rot < 1e-10:
                 break
             jl = pin.Jlog6(i_m_d.inverse()) @ jac
-            dq = jl.T @ np.linalg.solve(jl @ jl.T + eye, err)
+            dq = jl.T @ dgesv(jl @ jl.T + eye, err)[2]
             step = np.abs(dq).max()
             q = q + (dq * (0.5 / step) if step > 0.5 else dq)
         ok = pos < 1e-14 and rot < 1e-10
-        man = abs(float(np.linalg.det(jac)))
+        man = abs(float(dgetrf(jac)[0].diagonal().prod()))
         return IkResult(q, ok, np.sqrt(pos) / MM, float(np.degrees(np.sqrt(rot))), man)
 
     def candidates(self, target: Any) -> FloatArray:

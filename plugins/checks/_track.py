@@ -76,6 +76,10 @@ def solve_start(arm: Arm, target: Any, s: IkSettings) -> IkResult:
     (e.g. the FANUC's J5 on corners leaning towards the robot).
     """
     cands = arm.candidates(target)
+    if cands.shape[0] == 0 and arm.flange_from_opw is not None:
+        # The closed form is complete: no solution means out of reach; one CLIK run from
+        # home gives the residual (how far short) and a posture for the plot.
+        return arm.clik(target, arm.home, s.max_iter, s.damping)
     if cands.shape[0] == 0:
         rng = np.random.default_rng(0)
         lo, hi = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
@@ -95,6 +99,15 @@ def solve_start(arm: Arm, target: Any, s: IkSettings) -> IkResult:
         r = arm.clik(target, cands[k], s.max_iter, s.damping)
         best = r if _accept(r, s) or r.pos_err_mm < best.pos_err_mm else best
     return best
+
+
+# CLIK iterations for a pose the closed form proves out of reach, after an unreachable one.
+_OUT_OF_REACH_ITER = 3
+
+
+def _out_of_reach(arm: Arm, target: Any) -> bool:
+    """True when the model's closed form exists and has no solution for ``target``."""
+    return arm.flange_from_opw is not None and arm.candidates(target).shape[0] == 0
 
 
 def _nearest_candidate(arm: Arm, target: Any, q_prev: FloatArray, s: IkSettings) -> IkResult | None:
@@ -120,7 +133,11 @@ def track(arm: Arm, targets: list[Any], s: IkSettings) -> SeamJoints:
     man = np.zeros(m)
     r = solve_start(arm, targets[0], s)
     for i in range(m):
-        if i > 0:
+        if i > 0 and not ok[i - 1] and _out_of_reach(arm, targets[i]):
+            # Still out of reach (closed form, exact): a short CLIK from the previous
+            # posture updates the residual without 30 stalled iterations per pose.
+            r = arm.clik(targets[i], q[i - 1], _OUT_OF_REACH_ITER, s.damping)
+        elif i > 0:
             seed = q[i - 1] + (q[i - 1] - q[i - 2] if i > 1 and ok[i - 1] and ok[i - 2] else 0.0)
             r = arm.clik(targets[i], seed, s.max_iter, s.damping)
             jump = np.abs(r.q - q[i - 1]).max() > s.max_step_rad

@@ -23,6 +23,7 @@ import numpy as np
 from gluekit_plugins.checks._clearance import Clearance, GunShape
 from gluekit_plugins.checks._evaluate import SeamVerdict, evaluate_seam, failures_of
 from gluekit_plugins.checks._kin import Arm
+from gluekit_plugins.checks._spin import FIXABLE, suggest_spin
 from gluekit_plugins.checks._track import IkSettings, track
 from gluekit_plugins.checks.robots.models import RobotModel, generic_model, get_model
 from pydantic import Field
@@ -34,7 +35,6 @@ from gluekit.api import (
     Plugin,
     StageError,
     ToolPath,
-    apply_transform,
 )
 
 
@@ -82,6 +82,17 @@ class ReachParams(Params):
     )
     readback_tol_deg: float = Field(
         0.01, gt=0.0, le=10.0, description="Allowed readback-vs-plan angle."
+    )
+    tool_spin_deg: float = Field(
+        20.0,
+        ge=0.0,
+        le=180.0,
+        description="Recipe bound on the free rotation about the tool axis: a seam failing on "
+        "joint limits, flips or speeds is re-solved with spins within ±this to suggest a fix "
+        "(0: no suggestion). The check itself verifies the program as written.",
+    )
+    tool_spin_steps: int = Field(
+        4, ge=1, le=36, description="Trial spins per side within ±tool_spin_deg."
     )
 
 
@@ -166,10 +177,9 @@ def _clearance(ctx: Any, checked: list[np.ndarray], p: ReachParams) -> Clearance
         ctx.warn("no scan cloud in the context: gun clearance not checked")
         return None
     pts = np.asarray(cloud.points)
+    robot_from_cloud = None
     if getattr(cloud, "frame", "scan") != "robot":
-        pts = apply_transform(
-            _transform(ctx, "robot_from_tracker", "cloud taken as robot frame"), pts
-        )
+        robot_from_cloud = _transform(ctx, "robot_from_tracker", "cloud taken as robot frame")
     tip = min(p.tcp_ignore_radius_mm, p.nozzle_length_mm)
     if tip < p.nozzle_radius_mm + p.min_clearance_mm:
         ctx.warn(
@@ -185,10 +195,15 @@ def _clearance(ctx: Any, checked: list[np.ndarray], p: ReachParams) -> Clearance
         voxel_mm=p.clearance_voxel_mm,
     )
     pos = np.concatenate([c[:, :3, 3] for c in checked]) if checked else np.zeros((1, 3))
-    return Clearance(pts, gun, np.stack([pos.min(axis=0), pos.max(axis=0)]))
+    return Clearance(pts, gun, np.stack([pos.min(axis=0), pos.max(axis=0)]), robot_from_cloud)
 
 
-def _summary(arm: Arm, verdicts: dict[str, SeamVerdict], sources: dict[str, str]) -> tuple:
+def _summary(
+    arm: Arm,
+    verdicts: dict[str, SeamVerdict],
+    sources: dict[str, str],
+    spins: dict[str, float | None],
+) -> tuple:
     reach = np.concatenate([v.reachable for v in verdicts.values()])
     metrics: dict[str, float] = {"poses": float(reach.size)}
     metrics["reachable_pct"] = float(100.0 * reach.mean())
@@ -204,6 +219,8 @@ def _summary(arm: Arm, verdicts: dict[str, SeamVerdict], sources: dict[str, str]
     clear = [v.clearance_mm for v in verdicts.values() if v.clearance_mm is not None]
     if clear:
         metrics["min_clearance_mm"] = float(min(c.min() for c in clear))
+    if spins:
+        metrics["seams_fixable_by_spin"] = float(sum(v is not None for v in spins.values()))
     spec = arm.spec
     series: dict[str, Any] = {
         "robot": spec.name,
@@ -217,6 +234,7 @@ def _summary(arm: Arm, verdicts: dict[str, SeamVerdict], sources: dict[str, str]
                 "reachable": v.reachable.tolist(),
                 "manipulability": v.manipulability.round(5).tolist(),
                 "joint_speed_ratio": v.speed_ratio.round(4).tolist(),
+                **({} if sid not in spins else {"fixable_by_spin_deg": spins[sid]}),
                 **(
                     {}
                     if v.clearance_mm is None
@@ -227,6 +245,29 @@ def _summary(arm: Arm, verdicts: dict[str, SeamVerdict], sources: dict[str, str]
         },
     }
     return metrics, series
+
+
+def _spin_note(
+    arm: Arm,
+    poses: np.ndarray,
+    path: ToolPath,
+    verdict: SeamVerdict,
+    settings: IkSettings,
+    p: ReachParams,
+    ctx: Any,
+    spins: dict[str, float | None],
+) -> None:
+    """Record (in ``spins``, and as a warning) the tool spin that would fix the seam."""
+    fixable = sorted({f.what for f in verdict.failures} & FIXABLE)
+    if not fixable or p.tool_spin_deg <= 0:
+        return
+    deg = suggest_spin(arm, poses, path, verdict.failures, settings, p)
+    spins[path.seam_id] = deg
+    if deg is not None:
+        ctx.warn(
+            f"reach: seam {path.seam_id} fails on {', '.join(fixable)} as written; it would "
+            f"pass with the tool spun {deg:+.1f}° about its axis (set the recipe's frame spin)"
+        )
 
 
 def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: Any) -> CheckReport:
@@ -250,6 +291,7 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
         sources[path.seam_id] = "readback" if use_rb else "plan"
     clearance = _clearance(ctx, checked, params) if paths else None
     verdicts: dict[str, SeamVerdict] = {}
+    spins: dict[str, float | None] = {}
     for path, poses in zip(paths, checked, strict=True):
         if poses.shape[0] == 0:
             continue
@@ -258,9 +300,10 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
         verdict = evaluate_seam(arm, joints, poses, path, clear, params)
         verdicts[path.seam_id] = verdict
         failures += verdict.failures
+        _spin_note(arm, poses, path, verdict, settings, params, ctx, spins)
     if not verdicts:
         return CheckReport(name="reach", passed=not failures, failures=tuple(failures))
-    metrics, series = _summary(arm, verdicts, sources)
+    metrics, series = _summary(arm, verdicts, sources, spins)
     return CheckReport(
         name="reach", passed=not failures, failures=tuple(failures), metrics=metrics, series=series
     )

@@ -44,8 +44,10 @@ class Located:
 
 
 def near_points(q: np.ndarray, uv: np.ndarray, reach: float) -> np.ndarray:
-    """Indices of points whose (u, v) lies within ~``reach`` of a station (4 mm raster)."""
-    cell = 4.0
+    """Indices of points whose (u, v) may lie within ``reach`` of a station: a superset,
+    from a 2 mm raster marked around the stations with a disc (cells that hold a point
+    within ``reach`` of a station in the centre cell)."""
+    cell = 2.0
     base = uv.min(0) - reach - cell
     size = np.ceil((uv.max(0) + reach + cell - base) / cell).astype(np.int64) + 1
     grid = np.zeros(size, dtype=bool)
@@ -53,12 +55,28 @@ def near_points(q: np.ndarray, uv: np.ndarray, reach: float) -> np.ndarray:
     r = int(np.ceil(reach / cell))
     for di in range(-r, r + 1):
         for dj in range(-r, r + 1):
-            grid[ij[:, 0] + di, ij[:, 1] + dj] = True
+            gap = cell * np.maximum(np.abs([di, dj]) - 1, 0)
+            if gap @ gap <= reach**2:
+                grid[ij[:, 0] + di, ij[:, 1] + dj] = True
     pij = np.floor((q[:, :2] - base) / cell).astype(np.int64)
     inside = np.all((pij >= 0) & (pij < size), axis=1)
     inside &= (q[:, 2] > -1.0) & (q[:, 2] < 100.0)
     idx = np.flatnonzero(inside)
     return idx[grid[pij[idx, 0], pij[idx, 1]]]
+
+
+def to_station(points: np.ndarray, origin: np.ndarray, frame: np.ndarray, si: np.ndarray):
+    """(M, 3) station coordinates (a, b, c) of ``points`` (M, 3) at stations ``si`` (M,);
+    origin (K, 3), frame (K, 3, 3) rows t, w, n. Same values as one (M, 3, 3) einsum,
+    ~3x faster: one frame row is gathered at a time, in blocks that stay in cache."""
+    out = np.empty_like(points)
+    rows = [np.ascontiguousarray(frame[:, k, :]) for k in range(3)]
+    for lo in range(0, len(points), 1 << 16):
+        s = si[lo : lo + (1 << 16)]
+        d = points[lo : lo + (1 << 16)] - origin[s]
+        for k in range(3):
+            np.einsum("ij,ij->i", d, rows[k][s], out=out[lo : lo + len(s), k])
+    return out
 
 
 def slabs(points, q, skin: SkinModel, uv, chain, cfg, step: float, wall_win: np.ndarray):
@@ -71,7 +89,7 @@ def slabs(points, q, skin: SkinModel, uv, chain, cfg, step: float, wall_win: np.
     pi, si0 = _sections.nearest_station(uv, q[near, :2], cfg.reach)
     pi = near[pi]
     frame = np.stack([tan, across, normal], 1)
-    abc0 = np.einsum("ij,ikj->ik", points[pi] - origin[si0], frame[si0])
+    abc0 = to_station(points[pi], origin, frame, si0)
     b, c = abc0[:, 1], abc0[:, 2]
     # the wall side is not known yet: keep both sides wide enough for the skin
     fit_zone = (np.abs(b) < cfg.skin_width + 2.0) & (c < cfg.wall_fit_height + 1.0)
@@ -80,7 +98,10 @@ def slabs(points, q, skin: SkinModel, uv, chain, cfg, step: float, wall_win: np.
     pj, sj = _sections.replicate(
         pi[fit_zone], si0[fit_zone], chain, np.ceil(m[fit_zone]).astype(np.int64)
     )
-    abc = np.einsum("ij,ikj->ik", points[pj] - origin[sj], frame[sj])
+    # the first len(base) pairs are the points at their nearest station: abc0 has them
+    base = abc0[fit_zone]
+    rest = to_station(points[pj[len(base) :]], origin, frame, sj[len(base) :])
+    abc = np.concatenate([base, rest])
     keep = np.abs(abc[:, 0]) <= wall_win[sj]
     return origin, normal, tan, across, abc[keep], sj[keep], abc0, si0
 

@@ -71,7 +71,8 @@ def nearest_station(station_uv: Arr, uv: Arr, reach: float) -> tuple[Idx, Idx]:
 
 
 def replicate(pts: Idx, st: Idx, chain: Idx, m: NDArray[np.int64]) -> tuple[Idx, Idx]:
-    """Pair each point also with the ``m[i]`` stations on either side along its chain."""
+    """Pair each point also with the ``m[i]`` stations on either side along its chain
+    (the input pairs come first, in their order)."""
     pi, si = [pts], [st]
     for off in range(1, int(m.max(initial=0)) + 1):
         for sgn in (-1, 1):
@@ -84,17 +85,25 @@ def replicate(pts: Idx, st: Idx, chain: Idx, m: NDArray[np.int64]) -> tuple[Idx,
 
 
 def grouped_lsq(
-    g: Idx, x: Arr, y: Arr, w: Arr, n: int, ridge: Arr | None = None, prior: Arr | None = None
+    g: Idx,
+    x: Arr,
+    y: Arr,
+    w: Arr | None,
+    n: int,
+    ridge: Arr | None = None,
+    prior: Arr | None = None,
 ) -> tuple[Arr, Arr, Arr, Arr]:
     """Weighted least squares y ≈ x @ coef per group, x : (M, 3), with optional ridge
-    terms ``ridge[:, i] * (coef_i - prior[:, i])²``. Returns coef (n, 3), weight sums
-    (n,), rms (n,) and the spread (n, 3) (weighted std of each column of x)."""
+    terms ``ridge[:, i] * (coef_i - prior[:, i])²``; ``w=None``: unit weights. Returns
+    coef (n, 3), weight sums (n,), rms (n,) and the spread (n, 3) (weighted std of each
+    column of x)."""
     ata = np.zeros((n, 3, 3))
     atb = np.zeros((n, 3))
+    xw = x if w is None else x * w[:, None]
     for i in range(3):
-        atb[:, i] = np.bincount(g, w * x[:, i] * y, n)
+        atb[:, i] = np.bincount(g, xw[:, i] * y, n)
         for j in range(i, 3):
-            ata[:, i, j] = ata[:, j, i] = np.bincount(g, w * x[:, i] * x[:, j], n)
+            ata[:, i, j] = ata[:, j, i] = np.bincount(g, xw[:, i] * x[:, j], n)
     cnt = ata[:, 0, 0].copy()
     safe = np.maximum(cnt, 1e-12)
     mean = ata[:, 0, :] / safe[:, None]
@@ -106,7 +115,7 @@ def grouped_lsq(
     ata += np.eye(3) * 1e-9
     coef = np.linalg.solve(ata, atb[..., None])[..., 0]
     res = y - np.sum(x * coef[g], 1)
-    rms = np.sqrt(np.bincount(g, w * res**2, n) / safe)
+    rms = np.sqrt(np.bincount(g, res**2 if w is None else w * res**2, n) / safe)
     return coef, cnt, rms, spread
 
 
@@ -149,6 +158,20 @@ def chain_median(value: Arr, good: NDArray[np.bool_], chain: Idx) -> Arr:
     return out
 
 
+def _wall_points(abc: Arr, si: Idx, beta: Arr, c0: Arr, top: Arr, tol: Arr, clear: float) -> Idx:
+    """Indices (ascending) of the points in each station's wall band: ``clear`` to
+    ``top`` above the corner height ``c0`` and within ``tol`` of the wall fit ``beta``.
+    Only points above the lowest corner (most points are skin) are tested."""
+    lowest = float(c0[np.isfinite(c0)].min(initial=0.0))  # non-finite c0: no wall points
+    cand = np.flatnonzero(abc[:, 2] >= clear + lowest)
+    a, b, c = abc[cand].T
+    s = si[cand]
+    dc = c - c0[s]
+    ok = (dc >= clear) & (dc <= top[s])
+    ok &= np.abs(b - (beta[s, 0] + beta[s, 1] * a + beta[s, 2] * c)) <= tol[s]
+    return cand[ok]
+
+
 def fit_sections(
     abc: Arr, si: Idx, wall_height: Arr, chain: Idx, cfg: SectionConfig, wall_win: Arr
 ) -> tuple[Arr, Arr, Arr, Arr, Arr]:
@@ -166,25 +189,25 @@ def fit_sections(
     pre &= abc[:, 2] <= top[si] + 0.6
     abc, si = abc[pre], si[pre]
     a, b, c = abc.T
-    near = np.abs(a) <= cfg.window
+    # skin points lie within the (short) skin slab: fit them from that subset only
+    near = np.flatnonzero(np.abs(a) <= cfg.window)
+    sa, sb, sc, ssi = a[near], b[near], c[near], si[near]
     b0, c0, a0 = np.zeros(k), np.zeros(k), np.zeros(k)
     alpha = np.zeros((k, 3))
     beta = np.zeros((k, 3))
     tol_s, tol_w = np.full(k, 0.25), np.full(k, 1.5)
-    ones = np.ones_like(a)
-    xs = np.column_stack([ones, a, b])
-    xw = np.column_stack([ones, a, c])
+    xs = np.column_stack([np.ones_like(sa), sa, sb])
+    xw = np.column_stack([np.ones_like(a), a, c])
     prior = np.zeros((k, 3))
     ridge = np.zeros((k, 3))
     for it in range(4):
-        cs = alpha[si, 0] + alpha[si, 1] * a + alpha[si, 2] * b
-        skin = (b - b0[si] <= -cfg.clear) & (b - b0[si] >= -cfg.skin_width) & near
-        skin &= np.abs(c - cs) <= tol_s[si]
-        bw = beta[si, 0] + beta[si, 1] * a + beta[si, 2] * c
-        wall = (c - c0[si] >= cfg.clear) & (c - c0[si] <= top[si])
-        wall &= np.abs(b - bw) <= tol_w[si]
-        alpha, ns, rs, _ = grouped_lsq(si[skin], xs[skin], c[skin], ones[skin], k)
-        beta, nw, rw, spread = grouped_lsq(si[wall], xw[wall], b[wall], ones[wall], k, ridge, prior)
+        cs = alpha[ssi, 0] + alpha[ssi, 1] * sa + alpha[ssi, 2] * sb
+        db = sb - b0[ssi]
+        skin = (db <= -cfg.clear) & (db >= -cfg.skin_width)
+        skin &= np.abs(sc - cs) <= tol_s[ssi]
+        wall = _wall_points(abc, si, beta, c0, top, tol_w, cfg.clear)
+        alpha, ns, rs, _ = grouped_lsq(ssi[skin], xs[skin], sc[skin], None, k)
+        beta, nw, rw, spread = grouped_lsq(si[wall], xw[wall], b[wall], None, k, ridge, prior)
         if it == 0:
             # A wall seen in one or two scan rows cannot give its own tilt: borrow
             # the chain's typical tilt, as informative as 5 points 0.3 mm apart.

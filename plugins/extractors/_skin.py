@@ -19,10 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 from scipy.interpolate import BSpline
 from scipy.sparse import csr_matrix
+from scipy.sparse.linalg import spsolve
 
 Arr = NDArray[np.float64]
+_CHUNK = 1 << 16  # points per block in SkinModel.local
 
 # (cell size mm, low quantile, window below, window above, ALS weight above, trim above mm)
 _PASSES = (
@@ -48,8 +51,11 @@ class SkinModel:
 
     def local(self, points: Arr) -> Arr:
         """(N, 3) scan-frame points -> (N, 3) panel coordinates (u, v, height above skin)."""
-        q = (points - self.origin) @ self.axes.T
-        q[:, 2] -= self._interp(self.grid_s, q[:, :2])
+        q = points @ self.axes.T
+        q -= self.origin @ self.axes.T
+        coef = self._cell_coef()
+        for lo in range(0, len(q), _CHUNK):  # blocks that stay in cache
+            q[lo : lo + _CHUNK, 2] -= self._bilinear(q[lo : lo + _CHUNK, :2], coef)
         return q
 
     def surface_point(self, uv: Arr) -> Arr:
@@ -63,6 +69,24 @@ class SkinModel:
         gu, gv = self._interp(du, uv), self._interp(dv, uv)
         n = self.axes[2] - gu[:, None] * self.axes[0] - gv[:, None] * self.axes[1]
         return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    def _cell_coef(self) -> Arr:
+        """((Gu-1)(Gv-1), 4) per-cell bilinear coefficients of ``grid_s``."""
+        g = self.grid_s
+        g00, g10, g01, g11 = g[:-1, :-1], g[1:, :-1], g[:-1, 1:], g[1:, 1:]
+        return np.stack([g00, g10 - g00, g01 - g00, g11 - g10 - g01 + g00], -1).reshape(-1, 4)
+
+    def _bilinear(self, uv: Arr, coef: Arr) -> Arr:
+        """``_interp(grid_s, uv)`` for many points: one gather of per-cell coefficients
+        ``s = c0 + c1 tu + c2 tv + c3 tu tv`` (``coef`` from ``_cell_coef``)."""
+        tu = (uv[:, 0] - self.grid_u[0]) / (self.grid_u[1] - self.grid_u[0])
+        tv = (uv[:, 1] - self.grid_v[0]) / (self.grid_v[1] - self.grid_v[0])
+        iu = np.clip(tu.astype(np.int64), 0, len(self.grid_u) - 2)  # floor where it matters
+        iv = np.clip(tv.astype(np.int64), 0, len(self.grid_v) - 2)
+        tu -= iu
+        tv -= iv
+        c = coef[iu * (len(self.grid_v) - 1) + iv]
+        return c[:, 0] + tu * (c[:, 1] + tv * c[:, 3]) + tv * c[:, 2]
 
     def _interp(self, values: Arr, uv: Arr) -> Arr:
         """Bilinear interpolation of a (Gu, Gv) grid at (M, 2) points (linear beyond)."""
@@ -92,8 +116,8 @@ def _tensor(bu: csr_matrix, bv: csr_matrix) -> csr_matrix:
     iv, dv = bv.indices.reshape(m, 4), bv.data.reshape(m, 4)
     cols = (iu[:, :, None] * nv + iv[:, None, :]).reshape(m, 16)
     vals = (du[:, :, None] * dv[:, None, :]).reshape(m, 16)
-    rows = np.repeat(np.arange(m), 16)
-    return csr_matrix((vals.ravel(), (rows, cols.ravel())), shape=(m, bu.shape[1] * nv))
+    indptr = np.arange(0, 16 * m + 1, 16)
+    return csr_matrix((vals.ravel(), cols.ravel(), indptr), shape=(m, bu.shape[1] * nv))
 
 
 def _second_diff(n: int) -> Arr:
@@ -113,18 +137,21 @@ class _Surface:
             _basis(uv[:, 0], u0, u1, self.knot_mm), _basis(uv[:, 1], v0, v1, self.knot_mm)
         )
 
-    def fit(self, uv: Arr, z: Arr, w: Arr) -> None:
+    def fit(self, uv: Arr, z: Arr, w: Arr, b: csr_matrix | None = None) -> None:
+        """Weighted penalised fit; ``b`` is ``design(uv)`` when the caller has it."""
         (u0, v0), (u1, v1) = self.box
         nu = _basis(np.array([u0]), u0, u1, self.knot_mm).shape[1]
         nv = _basis(np.array([v0]), v0, v1, self.knot_mm).shape[1]
-        b = self.design(uv)
+        b = self.design(uv) if b is None else b
         bw = b.multiply(w[:, None]).tocsr()
-        lhs = (bw.T @ b).toarray()
+        lhs = (bw.T @ b).tocsc()
         du, dv = _second_diff(nu), _second_diff(nv)
-        pen = np.kron(du.T @ du, np.eye(nv)) + np.kron(np.eye(nu), dv.T @ dv)
-        lam = 1e-3 * max(float(np.mean(np.diag(lhs))), 1e-12)
-        lhs += lam * pen + 1e-9 * lam * np.eye(nu * nv)
-        self.coef = np.linalg.solve(lhs, bw.T @ z)
+        pen = sparse.kron(du.T @ du, sparse.eye(nv)) + sparse.kron(sparse.eye(nu), dv.T @ dv)
+        lam = 1e-3 * max(float(lhs.diagonal().mean()), 1e-12)
+        lhs = lhs + lam * pen + 1e-9 * lam * sparse.eye(nu * nv)
+        # sparse (banded) solve: a dense LAPACK solve of this small system can take
+        # ~0.2 s when multithreaded OpenBLAS competes with other processes for the cores
+        self.coef = spsolve(lhs.tocsc(), bw.T @ z)
 
     def __call__(self, uv: Arr) -> Arr:
         return np.asarray(self.design(uv) @ self.coef)
@@ -197,10 +224,11 @@ def _als_fit(surf: _Surface, uv: Arr, z: Arr, p_above: float, trim: float) -> No
 
     Starts from the current surface when there is one (coarse-to-fine passes).
     """
-    w = np.ones_like(z) if surf.coef is None else _als_weights(z - surf(uv), p_above, trim)
+    b = surf.design(uv)
+    w = np.ones_like(z) if surf.coef is None else _als_weights(z - b @ surf.coef, p_above, trim)
     for _ in range(6):
-        surf.fit(uv, z, w)
-        w = _als_weights(z - surf(uv), p_above, trim)
+        surf.fit(uv, z, w, b)
+        w = _als_weights(z - b @ surf.coef, p_above, trim)
 
 
 def fit_skin(points: Arr, knot_mm: float = 100.0, grid_mm: float = 2.0) -> SkinModel:
@@ -228,8 +256,9 @@ def fit_skin(points: Arr, knot_mm: float = 100.0, grid_mm: float = 2.0) -> SkinM
         surf = _Surface(box, max(knot_mm, 20.0))
         uv_c, z_c = _cell_mode(q[:, :2], q[:, 2], 10.0, 1.0)
         _als_fit(surf, uv_c, z_c, 0.5, 3.0)
+    bq = surf.design(q[:, :2])
     for cell, quant, lo, hi, p_above, trim in _PASSES:
-        uv_c, z_c = _cell_layer(q[:, :2], q[:, 2] - surf(q[:, :2]), cell, quant, lo, hi)
+        uv_c, z_c = _cell_layer(q[:, :2], q[:, 2] - bq @ surf.coef, cell, quant, lo, hi)
         _als_fit(surf, uv_c, z_c + surf(uv_c), p_above, trim)
     gu = np.arange(box[0, 0], box[1, 0] + grid_mm, grid_mm)
     gv = np.arange(box[0, 1], box[1, 1] + grid_mm, grid_mm)

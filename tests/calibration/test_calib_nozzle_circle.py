@@ -59,7 +59,35 @@ def test_partial_view_is_fitted_and_warned() -> None:
     out = _fit(pts)
     assert out["arc_coverage_deg"] < 300
     assert any("partial view" in w for w in out["warnings"])
-    assert np.linalg.norm(out["centre_in_tracker"] - centre) < 0.03
+    assert np.linalg.norm(out["centre_in_tracker"] - centre) < 0.02
+    assert out["n_side_points"] > 500
+
+
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_partial_views_within_002_mm_thanks_to_the_side_surface(seed: int) -> None:
+    """Edge arcs of 180-280°: the edge alone trades centre for radius (errors up to
+    0.035 mm on the benchmark); the side surface's axis pins the centre."""
+    cut = 0.6 + 0.25 * (seed - 21)  # mm from the axis: 0.6, 0.85, 1.1
+    pts, centre = _scan(NozzleGeometry(), seed, cut_offset_mm=cut)
+    out = _fit(pts)
+    assert out["arc_coverage_deg"] < 300
+    assert np.linalg.norm(out["centre_in_tracker"] - centre) < 0.01
+    edge_only = _fit(pts, side_depth_mm=0.0)
+    assert np.isnan(edge_only["side_rms_mm"]) and edge_only["n_side_points"] == 0
+    assert out["centre_sigma_mm"] < edge_only["centre_sigma_mm"]
+
+
+def test_side_surface_too_short_falls_back_to_the_edge() -> None:
+    """A scan cropped at the rim has no side surface: the edge centre, with a warning."""
+    pts, centre = _scan(NozzleGeometry(), 8, crop_length_mm=0.1)
+    ctx = RunContext()
+    out = nozzle_circle.run(
+        {"points": pts, "name": "rim.ply"}, nozzle_circle.NozzleCircleParams(), ctx
+    )
+    assert out["n_side_points"] < 200
+    assert np.linalg.norm(out["centre_in_tracker"] - centre) < 0.02
+    assert any("rim.ply: side surface has only" in w for w in out["warnings"])
+    assert any("side surface has only" in m.text for m in ctx.messages)
 
 
 def test_too_little_of_the_edge_refused() -> None:
