@@ -5,7 +5,7 @@ curved skins, bowed, sagging and twisted, with range noise σ 20–30 µm, outli
 points, dropped stretches, sealant fillets (0.3/0.6 mm on curved skins), a random
 tracker frame, plus web variants (Z/L webs and hat walls on the skin, ±45° passes),
 the scan is filtered as the
-recipes do (radius outlier 2 mm / 5, voxel ``--voxel`` mm), seams are extracted and fitted,
+recipes do (voxel ``--voxel`` mm, radius outlier 2 mm / 3), seams are extracted and fitted,
 and the fitted curves (sampled every 0.5 mm) are compared with the simulator's truth:
 
 * recall: fraction of true seam length within 0.5 mm of an output curve;
@@ -89,11 +89,12 @@ def spec_for(case: Case, length_mm: float) -> PanelSpec:
 
 
 def filtered(points: np.ndarray, voxel_mm: float, radius_mm: float = 2.0) -> Cloud:
+    """The recipes' filters: voxel grid, then radius outlier (2 mm / 3)."""
     ctx = RunContext()
-    cloud = radius_outlier.run(
-        Cloud(points), radius_outlier.params(radius_mm=radius_mm, min_neighbors=5), ctx
+    cloud = voxel_grid.run(Cloud(points), voxel_grid.params(size_mm=voxel_mm), ctx)
+    return radius_outlier.run(
+        cloud, radius_outlier.params(radius_mm=radius_mm, min_neighbors=3), ctx
     )
-    return voxel_grid.run(cloud, voxel_grid.params(size_mm=voxel_mm), ctx)
 
 
 def polyline_dist(points: np.ndarray, line: np.ndarray) -> np.ndarray:
@@ -162,7 +163,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="every third case, 250 mm panels")
     ap.add_argument("--paper", type=int, default=4, help="cases that also run the paper recipe")
     ap.add_argument("--paper-voxel", type=float, default=0.5, help="voxel grid for iss3d, mm")
-    ap.add_argument("--voxel", type=float, default=0.2, help="voxel grid for corner, mm")
+    ap.add_argument("--voxel", type=float, default=0.5, help="voxel grid for corner, mm")
     args = ap.parse_args()
     length = 250.0 if args.quick else 400.0
     groups: dict = defaultdict(

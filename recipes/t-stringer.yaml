@@ -3,11 +3,12 @@ name: t-stringer
 description: "T stringers: the two foot-flange steps (the web stands on the flanges, never sealed)."
 units: mm
 filters:
-  # Voxel first (0.35 mm: seam accuracy unchanged in benchmarks/seams.py, half the points
-  # for every later stage), then 2 mm / 5 neighbours: removes isolated outliers and stray
-  # points, and keeps the sparse edges of a coarse scan (1.5 mm line pitch).
-  - {plugin: voxel_grid, size_mm: 0.35}
-  - {plugin: radius_outlier, radius_mm: 2.0, min_neighbors: 5}
+  # Voxel first (0.5 mm: seam RMS 4-8 µm, max < 0.05 mm in benchmarks/seams.py, and a
+  # quarter of the points for every later stage), then outliers: 3 neighbours within
+  # 2 mm removes isolated outliers and stray points and keeps the sparse edges of a
+  # coarse scan (1.5 mm line pitch).
+  - {plugin: voxel_grid, size_mm: 0.5}
+  - {plugin: radius_outlier, radius_mm: 2.0, min_neighbors: 3}
 extract: {plugin: corner, min_wall_mm: 1.5, max_wall_mm: 8.0, max_gap_mm: 30}
 fit: {plugin: bspline, tolerance_mm: 0.02, parametrisation: chord, corrections: 2}
 frames: {plugin: bisector}
