@@ -76,13 +76,7 @@ class BatchSummary:
 
 def scan_suffixes(registry: Registry) -> set[str]:
     """File suffixes some installed loader reads."""
-    out: set[str] = set()
-    for kind, name in registry.names("loader"):
-        try:
-            out |= set(registry.get(kind, name).extras.get("suffixes", ()))
-        except Exception:  # a broken loader must not hide the others
-            continue
-    return out
+    return {sfx for _, extras in registry.loader_extras() for sfx in extras.get("suffixes", ())}
 
 
 def _hidden(path: Path, folder: Path) -> bool:

@@ -22,8 +22,9 @@ from gluekit import staging
 from gluekit.atomic import write_text
 from gluekit.batch import BatchItem, BatchSummary, assign_ids
 from gluekit.executors import Executor
+from gluekit.index_html import write_index
 from gluekit.ledger import Ledger, utc_now
-from gluekit.orchestrator import _fingerprint
+from gluekit.orchestrator import scan_fingerprint
 from gluekit.recipe import Cell, Recipe
 from gluekit.registry import Registry
 from gluekit.result import versions
@@ -132,7 +133,7 @@ class BatchRun:
         if old is None:
             return None
         try:
-            sha = _fingerprint(item.scan)
+            sha = scan_fingerprint(item.scan)
         except Exception:  # unreadable now: the run will say why
             return None
         if (old.get("scan") or {}).get("sha256") != sha:
@@ -263,10 +264,6 @@ class BatchRun:
             "unchanged": self.summary.unchanged,
             "ledger": self.ledger.path.name,
         }
-        try:
-            from gluekit.index_html import write_index
-        except ImportError:
-            return self.out / "batch.json"
         try:
             return write_index(self.out, rows, summary)
         except Exception as err:  # a full disk or a bug in the page: the batch.json stays

@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime as dt
-import hashlib
 import os
 import sys
 from pathlib import Path
@@ -38,6 +37,7 @@ from gluekit import __version__
 from gluekit.atomic import write_text
 from gluekit.errors import GluekitError, InputError
 from gluekit.plugin import Plugin, RunContext
+from gluekit.recipe import sha256_file
 from gluekit.rotations import rotation_from_fanuc_wpr_deg, rotation_from_kuka_abc_deg
 
 FANUC_HEADER = ("x", "y", "z", "w", "p", "r")
@@ -118,10 +118,6 @@ def read_calibration(path: Path, key: str) -> np.ndarray:
     return mat
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def _plain(value: Any) -> Any:
     """numpy values → plain Python (for YAML)."""
     if isinstance(value, dict):
@@ -157,7 +153,7 @@ def write_calibration(
         "residuals_mm": _plain(np.asarray(residuals)),
         "rms_mm": _plain(rms),
         "inputs": [
-            {"path": os.path.relpath(p.resolve(), out.resolve().parent), "sha256": _sha256(p)}
+            {"path": os.path.relpath(p.resolve(), out.resolve().parent), "sha256": sha256_file(p)}
             for p in inputs
         ],
         "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from gluekit import __version__
 from gluekit.errors import GluekitError, RecipeError
-from gluekit.plugin import Plugin
+from gluekit.plugin import Plugin, field_bounds, field_type_name
 from gluekit.recipe import load_cell, load_recipe
 from gluekit.registry import get_registry
 
@@ -101,13 +101,8 @@ def _parser() -> argparse.ArgumentParser:
 def _params_rows(plugin: Plugin) -> list[tuple[str, str, str, str]]:
     rows = []
     for name, info in plugin.params.model_fields.items():
-        ann = getattr(info.annotation, "__name__", str(info.annotation)).replace("typing.", "")
-        bounds = [
-            f"{sym}{getattr(m, a)}"
-            for m in info.metadata
-            for a, sym in (("ge", "≥"), ("gt", ">"), ("le", "≤"), ("lt", "<"))
-            if getattr(m, a, None) is not None
-        ]
+        ann = field_type_name(info).replace("typing.", "")
+        bounds = [f"{sym}{val}" for sym, val in field_bounds(info)]
         rows.append(
             (name, f"{ann} {' '.join(bounds)}".strip(), repr(info.default), info.description or "")
         )

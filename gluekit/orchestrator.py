@@ -50,11 +50,7 @@ def scan_id_for(path: Path) -> str:
 def _loader_for(path: Path, registry: Registry) -> str:
     """Pick a loader by the scan's suffix (or a folder for ROS 2 bags)."""
     suffix = path.suffix.lower()
-    for kind, name in registry.names("loader"):
-        try:
-            extras = registry.get(kind, name).extras
-        except GluekitError:
-            continue
+    for name, extras in registry.loader_extras():
         if (path.is_dir() and extras.get("dirs")) or suffix in extras.get("suffixes", ()):
             return name
     raise InputError(
@@ -143,7 +139,7 @@ def _check_extent(cloud: Cloud, recipe: Recipe) -> None:
 def _check_unchanged(run: _Run, err: Exception | None) -> None:
     """InputError when the scan's bytes differ from those hashed before loading."""
     try:
-        after = _fingerprint(run.scan)
+        after = scan_fingerprint(run.scan)
     except OSError:
         after = "(unreadable)"
     if after != run.sha:
@@ -304,20 +300,26 @@ def _status(run: _Run, failed: str | None) -> tuple[str, list[str]]:
     return ("held" if reasons else "released"), reasons
 
 
+def _messages(run: _Run) -> list[dict[str, str]]:
+    return [{"level": m.level, "stage": m.stage, "text": m.text} for m in run.ctx.messages]
+
+
+def _timings(run: _Run, t_total: float) -> dict[str, float]:
+    timings = {rec["stage"]: rec["seconds"] for rec in run.stages if rec["status"] != "skipped"}
+    timings["total"] = round(t_total, 4)
+    return timings
+
+
 def _result(run: _Run, sha: str, failed: str | None, t_total: float) -> dict[str, Any]:
     st, r, cell = run.state, run.recipe, run.cell
     status, reasons = _status(run, failed)
-    timings = {rec["stage"]: rec["seconds"] for rec in run.stages if rec["status"] != "skipped"}
-    timings["total"] = round(t_total, 4)
     calib_meta = (run.ctx.calibration.get("meta") or {}) if cell else {}
     return {
         "schema": SCHEMA,
         "scan_id": run.out_dir.name,
         "status": status,
         "reasons": reasons,
-        "messages": [
-            {"level": m.level, "stage": m.stage, "text": m.text} for m in run.ctx.messages
-        ],
+        "messages": _messages(run),
         "scan": {
             "path": str(run.scan),
             "sha256": sha,
@@ -375,7 +377,7 @@ def _result(run: _Run, sha: str, failed: str | None, t_total: float) -> dict[str
             for c in st.checks
         ],
         "stages": run.stages,
-        "timings_s": timings,
+        "timings_s": _timings(run, t_total),
         "outputs": sorted(run.outputs),
     }
 
@@ -418,7 +420,7 @@ def run_scan(
     failed = None
     disk_error: OSError | None = None
     try:
-        run.sha = _fingerprint(scan)
+        run.sha = scan_fingerprint(scan)
         if cell is not None and "robot_from_tracker" not in run.ctx.calibration:
             run.ctx.warn("the cell names no robot_from_tracker calibration: using identity")
         _pipeline(run)
@@ -432,9 +434,12 @@ def run_scan(
     if failed:
         run.ctx.messages.append(Message("error", run.ctx.stage or "load", failed))
         run.logger.error("%s", failed)
-    run.state.result = _result(run, run.sha, failed, time.perf_counter() - t0)
+    result = run.state.result = _result(run, run.sha, failed, time.perf_counter() - t0)
     _reports(run)
-    result = _result(run, run.sha, failed, time.perf_counter() - t0)
+    # what the reports add: their stages, messages and files (status and seams stay)
+    result["messages"] = _messages(run)
+    result["timings_s"] = _timings(run, time.perf_counter() - t0)
+    result["outputs"] = sorted(run.outputs)
     try:
         if disk_error is not None:  # keep nothing of a run that could not write everything
             raise disk_error
@@ -477,7 +482,7 @@ def _unwritten(result: dict[str, Any], final: Path, err: OSError) -> dict[str, A
     }
 
 
-def _fingerprint(scan: Path) -> str:
+def scan_fingerprint(scan: Path) -> str:
     """sha256 of a scan file or bag folder."""
     return sha256_file(scan) if scan.is_file() else _sha256_dir(scan)
 

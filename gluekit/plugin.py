@@ -63,6 +63,21 @@ class Params(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+def field_bounds(info: Any) -> list[tuple[str, Any]]:
+    """Bounds of a pydantic field as (symbol, value) pairs, e.g. ``[("≥", 0.01), ("≤", 10)]``."""
+    return [
+        (sym, getattr(meta, attr))
+        for meta in info.metadata
+        for attr, sym in (("ge", "≥"), ("gt", ">"), ("le", "≤"), ("lt", "<"))
+        if getattr(meta, attr, None) is not None
+    ]
+
+
+def field_type_name(info: Any) -> str:
+    """A field's type as users read it: ``float``, ``Literal``, ``tuple``."""
+    return getattr(info.annotation, "__name__", str(info.annotation))
+
+
 class NoParams(Params):
     """For plugins without parameters."""
 

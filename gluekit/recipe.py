@@ -29,7 +29,7 @@ import yaml
 from pydantic import ValidationError
 
 from gluekit.errors import PluginError, Problem, RecipeError
-from gluekit.plugin import Params
+from gluekit.plugin import Params, field_bounds, field_type_name
 from gluekit.registry import Registry, get_registry
 from gluekit.transforms import check_rigid
 from gluekit.yamlpos import KeyPath, Marks, load_yaml
@@ -213,13 +213,8 @@ class _Checker:
 
 def _describe_field(info: Any) -> str:
     """ " (expected float ≥ 0.01: radius of ...)" from a pydantic FieldInfo."""
-    ann = getattr(info.annotation, "__name__", str(info.annotation))
-    bounds = []
-    for meta in info.metadata:
-        for attr, sym in (("ge", "≥"), ("gt", ">"), ("le", "≤"), ("lt", "<")):
-            val = getattr(meta, attr, None)
-            if val is not None:
-                bounds.append(f"{sym} {val}")
+    ann = field_type_name(info)
+    bounds = [f"{sym} {val}" for sym, val in field_bounds(info)]
     text = f" (expected {ann}{' ' + ', '.join(bounds) if bounds else ''}"
     return text + (f": {info.description}" if info.description else "") + ")"
 
@@ -326,13 +321,16 @@ def load_recipe(
     )
 
 
-def _matrix_from_file(path: Path, key: str, chk: _Checker, where: KeyPath) -> np.ndarray | None:
+def _calibration_file(
+    path: Path, key: str, chk: _Checker, where: KeyPath
+) -> tuple[np.ndarray, dict[str, Any]] | None:
+    """The rigid 4×4 under ``key`` in a calibration file and its metadata (read once)."""
     if not path.is_file():
         chk.add(where, f"calibration file {str(path)!r} not found")
         return None
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
-        return check_rigid(np.asarray(data[key], dtype=float), f"{path}: {key}")
+        mat = check_rigid(np.asarray(data[key], dtype=float), f"{path}: {key}")
     except (yaml.YAMLError, KeyError, TypeError, ValueError) as err:
         chk.add(
             where,
@@ -340,6 +338,14 @@ def _matrix_from_file(path: Path, key: str, chk: _Checker, where: KeyPath) -> np
             f"4x4 matrix (mm): {err}",
         )
         return None
+    meta = {
+        "path": str(path),
+        "sha256": sha256_file(path),
+        "rms_mm": data.get("rms_mm"),
+        "residuals_mm": data.get("residuals_mm"),
+        "date": data.get("date"),
+    }
+    return mat, meta
 
 
 def _robot(raw: Any, base: Path, chk: _Checker) -> RobotSpec | None:
@@ -386,10 +392,10 @@ def load_cell(path: Path, registry: Registry | None = None) -> Cell:
         for key in CALIBRATION_KEYS:
             if raw_cal.get(key):
                 file = (path.parent / str(raw_cal[key])).resolve()
-                mat = _matrix_from_file(file, key, chk, ("calibration", key))
-                if mat is not None:
-                    calib[key] = mat
-                    calib.setdefault("meta", {})[key] = _calibration_meta(file)
+                found = _calibration_file(file, key, chk, ("calibration", key))
+                if found is not None:
+                    calib[key] = found[0]
+                    calib.setdefault("meta", {})[key] = found[1]
     else:
         chk.add(("calibration",), f"expected a mapping of calibration files, got {raw_cal!r}")
     if chk.problems or robot is None or post is None:
@@ -403,14 +409,3 @@ def load_cell(path: Path, registry: Registry | None = None) -> Cell:
         upload=upload,
         calibration=calib,
     )
-
-
-def _calibration_meta(file: Path) -> dict[str, Any]:
-    data = yaml.safe_load(file.read_text(encoding="utf-8")) or {}
-    return {
-        "path": str(file),
-        "sha256": sha256_file(file),
-        "rms_mm": data.get("rms_mm"),
-        "residuals_mm": data.get("residuals_mm"),
-        "date": data.get("date"),
-    }

@@ -134,6 +134,20 @@ class Registry:
             entry.plugin = obj
         return entry.plugin
 
+    def loader_extras(self) -> list[tuple[str, dict]]:
+        """(name, extras) of every loader that imports, sorted; broken ones are left out.
+
+        A loader's extras say what it reads: ``suffixes`` (e.g. ``(".ply",)``) and
+        ``dirs`` (it reads folders, such as ROS 2 bags).
+        """
+        out = []
+        for kind, name in self.names("loader"):
+            try:
+                out.append((name, self.get(kind, name).extras))
+            except PluginError:  # a broken loader must not hide the others
+                continue
+        return out
+
 
 _default: Registry | None = None
 

@@ -54,8 +54,17 @@ def _construct(loader: yaml.SafeLoader, node: yaml.Node, path: KeyPath, marks: M
     marks.set(path, node)
     if isinstance(node, yaml.MappingNode | yaml.SequenceNode) and node.tag not in _PLAIN_TAGS:
         line, col = node.start_mark.line + 1, node.start_mark.column + 1
-        raise RecipeError([Problem(marks.file, line, col, format_path(path),
-                                   f"YAML syntax: tag {node.tag!r} is not allowed")])
+        raise RecipeError(
+            [
+                Problem(
+                    marks.file,
+                    line,
+                    col,
+                    format_path(path),
+                    f"YAML syntax: tag {node.tag!r} is not allowed",
+                )
+            ]
+        )
     if isinstance(node, yaml.MappingNode):
         out: dict[Any, Any] = {}
         for key_node, val_node in node.value:

@@ -18,7 +18,7 @@ import numpy as np
 from pydantic import Field
 from scipy.spatial import cKDTree
 
-from gluekit.api import Cloud, Params, Plugin, RunContext, StageError
+from gluekit.api import Cloud, Params, Plugin, RunContext, StageError, voxel_groups
 
 
 class RadiusOutlierParams(Params):
@@ -30,13 +30,8 @@ class RadiusOutlierParams(Params):
 
 def _dense_cells(points: np.ndarray, edge_mm: float, k: int) -> np.ndarray:
     """Mask of points whose cube of edge ``edge_mm`` holds at least ``k`` points."""
-    idx = np.floor((points - points.min(axis=0)) / edge_mm).astype(np.int64)
-    dims = idx.max(axis=0) + 1
-    if np.prod(dims.astype(float)) >= 2**62:
-        return np.zeros(len(points), dtype=bool)
-    key = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    return counts[inverse.ravel()] >= k
+    inverse, counts = voxel_groups(points, edge_mm, points.min(axis=0))
+    return counts[inverse] >= k
 
 
 def run(cloud: Cloud, params: RadiusOutlierParams, ctx: RunContext) -> Cloud:

@@ -15,24 +15,11 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from gluekit.api import Cloud, Params, Plugin, RunContext
+from gluekit.api import Cloud, Params, Plugin, RunContext, voxel_groups
 
 
 class VoxelGridParams(Params):
     size_mm: float = Field(0.2, gt=0, le=100, description="Voxel edge length, mm.")
-
-
-def voxel_groups(points: np.ndarray, size_mm: float) -> tuple[np.ndarray, np.ndarray]:
-    """Group points by voxel: (inverse index (N,) into voxels, points per voxel (V,))."""
-    origin = points.min(axis=0) - 0.5 * size_mm
-    idx = np.floor((points - origin) / size_mm).astype(np.int64)
-    dims = idx.max(axis=0) + 1
-    if np.prod(dims.astype(float)) < 2**62:
-        key = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
-        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    else:
-        _, inverse, counts = np.unique(idx, axis=0, return_inverse=True, return_counts=True)
-    return inverse.ravel(), counts
 
 
 def _mean(values: np.ndarray, inverse: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -42,15 +29,17 @@ def _mean(values: np.ndarray, inverse: np.ndarray, counts: np.ndarray) -> np.nda
 
 def run(cloud: Cloud, params: VoxelGridParams, ctx: RunContext) -> Cloud:
     """Return one centroid per occupied voxel."""
-    inverse, counts = voxel_groups(cloud.points, params.size_mm)
+    origin = cloud.points.min(axis=0) - 0.5 * params.size_mm
+    inverse, counts = voxel_groups(cloud.points, params.size_mm, origin)
     normals = colors = None
     if cloud.normals is not None:
         normals = _mean(cloud.normals, inverse, counts)
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     if cloud.colors is not None:
         colors = _mean(cloud.colors, inverse, counts)
-    out = Cloud(_mean(cloud.points, inverse, counts), frame=cloud.frame, normals=normals,
-                colors=colors)
+    out = Cloud(
+        _mean(cloud.points, inverse, counts), frame=cloud.frame, normals=normals, colors=colors
+    )
     ctx.info(f"{len(cloud)} → {len(out)} points at {params.size_mm} mm voxels")
     return out
 
