@@ -11,9 +11,13 @@ and the fitted curves (sampled every 0.5 mm) are compared with the simulator's t
 * recall: fraction of true seam length within 0.5 mm of an output curve;
 * RMS, p95, max: distance of output samples from the nearest true seam (samples
   within 1.5 mm of one, grouped by that seam's kind);
-* false: output length farther than 1.5 mm from every true seam.
+* false: output length farther than 1.5 mm from every true seam;
+* seen: fraction of true seam length the scan observed (>= 5 points within
+  1.5 mm); recall counts only that length, since a shadowed corner cannot be located.
 
-Usage: ``python benchmarks/seams.py [--quick] [--paper N] [--paper-voxel MM]``.
+Usage: ``python benchmarks/seams.py [--quick] [--paper N] [--paper-voxel MM] [--voxel MM]
+[--sweep N [--sweep-from SEED]]``; ``--sweep`` scores N random panels (``random_spec``)
+instead of the fixed cases.
 The paper's recipe (iss3d + principal_curve) runs on the first N cases (default 4).
 ISS3D in open3d is very slow on dense scans (~100 s per 10⁶ points on 2 cores), so
 its filter uses a ``--paper-voxel`` grid (default 0.5 mm) instead of the paper's 0.01.
@@ -33,7 +37,7 @@ from gluekit_plugins.filters.radius_outlier import plugin as radius_outlier
 from gluekit_plugins.filters.voxel_grid import plugin as voxel_grid
 from gluekit_plugins.fitters.bspline import plugin as bspline
 from gluekit_plugins.fitters.principal_curve import plugin as principal_curve
-from gluekit_plugins.sim import PanelSpec, ScannerSpec, StringerSpec, simulate_panel
+from gluekit_plugins.sim import PanelSpec, ScannerSpec, SkinSpec, StringerSpec, simulate_panel
 from scipy.spatial import cKDTree
 
 from gluekit.api import Cloud, RunContext
@@ -60,6 +64,63 @@ def cases(quick: bool) -> list[Case]:
         Case("hat", "double", "web", 22),
     ]
     return out[::3] if quick else out
+
+
+def random_spec(seed: int, length_mm: float) -> PanelSpec:
+    """A random panel beyond the fixed cases: any profile mix and dimensions, skin
+    shape and deformation, noise σ 10–60 µm, scanner pitch and pass tilts, fillets."""
+    rng = np.random.default_rng(1000 + seed)
+    profiles = ("z", "l", "t", "j", "hat")
+    mixed = rng.random() < 0.3
+    first = str(rng.choice(profiles))
+    strs = []
+    for _ in range(int(rng.integers(2, 5))):
+        prof = str(rng.choice(profiles)) if mixed else first
+        strs.append(
+            StringerSpec(
+                profile=prof,  # type: ignore[arg-type]
+                thickness_mm=float(rng.uniform(1.6, 4.0)),
+                web_height_mm=float(rng.uniform(15.0, 45.0)),
+                foot_width_mm=float(rng.uniform(12.0, 35.0))
+                if prof != "hat" or rng.random() > 0.2
+                else 0.0,  # hat walls standing on the skin
+                top_flange_mm=float(rng.uniform(8.0, 25.0)),
+                heel_mm=float(rng.choice([0.0, rng.uniform(2.0, 8.0)])),
+                crown_width_mm=float(rng.uniform(15.0, 40.0)),
+                wall_angle_deg=float(rng.uniform(60.0, 90.0)),
+                bow_mm=float(rng.uniform(-4.0, 4.0)),
+                mirror=bool(rng.random() < 0.5),
+                fillet_radius_mm=float(rng.choice([0.0, rng.uniform(0.2, 1.0)])),
+            )
+        )
+    shape = str(rng.choice(["flat", "cylinder", "double"]))
+    skin = SkinSpec(
+        shape=shape,  # type: ignore[arg-type]
+        length_mm=length_mm,
+        hoop_radius_mm=float(rng.uniform(1500.0, 4000.0)),
+        axial_radius_mm=float(rng.uniform(3000.0, 10000.0)),
+        sag_mm=float(rng.uniform(-4.0, 4.0)),
+        twist_rad=float(rng.uniform(-0.005, 0.005)),
+    )
+    tilt = float(rng.uniform(20.0, 45.0))
+    scanner = ScannerSpec(
+        range_sigma_mm=float(rng.uniform(0.010, 0.060)),
+        line_pitch_mm=float(rng.uniform(0.4, 1.2)),
+        point_pitch_mm=float(rng.uniform(0.15, 0.4)),
+        outlier_fraction=float(rng.uniform(0.0, 2e-3)),
+        stray_points=int(rng.integers(0, 100)),
+        gaps_per_pass=float(rng.uniform(0.0, 2.0)),
+        tilts_deg=(-tilt, tilt),
+        stripe_width_mm=180.0,  # the operator scans the whole stringer, feet included
+    )
+    return PanelSpec(
+        name=f"sweep{seed}",
+        skin=skin,
+        stringers=tuple(strs),
+        stringer_pitch_mm=float(rng.uniform(110.0, 220.0)),
+        scanner=scanner,
+        seed=seed,
+    )
 
 
 def spec_for(case: Case, length_mm: float) -> PanelSpec:
@@ -109,14 +170,29 @@ def polyline_dist(points: np.ndarray, line: np.ndarray) -> np.ndarray:
     return best
 
 
-def score(curves, truth: dict) -> dict:
-    """Per kind: recall parts, distances of matched samples, false length (mm)."""
+def observed(line: np.ndarray, tree: cKDTree, radius_mm: float = 1.5) -> np.ndarray:
+    """(M,) bool: the scan holds at least 5 points within ``radius_mm`` of the true corner
+    point (stretches the scanner never saw, e.g. shadowed by a top flange, cannot count)."""
+    return np.array([len(n) >= 5 for n in tree.query_ball_point(line, radius_mm)])
+
+
+def score(curves, truth: dict, cloud: Cloud | None = None) -> dict:
+    """Per kind: recall parts, distances of matched samples, false length (mm).
+
+    With ``cloud``, recall counts only the true seam length the scan observed
+    (``observed``); ``seen`` is that length, against ``all_len``."""
     seams = [(t["kind"], np.array(t["points"])) for t in truth["seams"]]
     samples = [c.sample(0.5)[2] for c in curves]
-    out: dict = defaultdict(lambda: {"true_len": 0.0, "hit_len": 0.0, "d": [], "false": 0.0})
+    tree = cKDTree(np.asarray(cloud.points)) if cloud is not None else None
+    out: dict = defaultdict(
+        lambda: {"true_len": 0.0, "hit_len": 0.0, "d": [], "false": 0.0, "all_len": 0.0}
+    )
     for kind, line in seams:
         seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
         w = np.r_[seg, 0.0] / 2 + np.r_[0.0, seg] / 2
+        out[kind]["all_len"] += float(w.sum())
+        if tree is not None:
+            w = w * observed(line, tree)
         near = np.min([polyline_dist(line, s) for s in samples], axis=0) if samples else np.inf
         out[kind]["true_len"] += float(w.sum())
         out[kind]["hit_len"] += float(w[near < 0.5].sum())
@@ -149,12 +225,13 @@ def _row(name: str, acc: dict, kind: str) -> str:
     a = acc[kind]
     d = np.concatenate(a["d"]) if a["d"] else np.zeros(0)
     rec = a["hit_len"] / a["true_len"] if a["true_len"] else float("nan")
+    seen = f" {a['true_len'] / a['all_len']:6.3f}" if a.get("all_len") else ""
     if len(d) == 0:
         dash = f"{'-':>8s} " * 3
-        return f"{name:34s} {kind:5s} {rec:7.3f} {dash}{acc['any']['false']:9.1f}"
+        return f"{name:34s} {kind:5s} {rec:7.3f} {dash}{acc['any']['false']:9.1f}{seen}"
     return (
         f"{name:34s} {kind:5s} {rec:7.3f} {np.sqrt(np.mean(d**2)):8.4f} "
-        f"{np.percentile(d, 95):8.4f} {d.max():8.4f} {acc['any']['false']:9.1f}"
+        f"{np.percentile(d, 95):8.4f} {d.max():8.4f} {acc['any']['false']:9.1f}{seen}"
     )
 
 
@@ -164,34 +241,50 @@ def main() -> None:
     ap.add_argument("--paper", type=int, default=4, help="cases that also run the paper recipe")
     ap.add_argument("--paper-voxel", type=float, default=0.5, help="voxel grid for iss3d, mm")
     ap.add_argument("--voxel", type=float, default=0.5, help="voxel grid for corner, mm")
+    ap.add_argument("--sweep", type=int, default=0, help="N random panels instead of the cases")
+    ap.add_argument("--sweep-from", type=int, default=0, help="first random panel's seed")
     args = ap.parse_args()
     length = 250.0 if args.quick else 400.0
     groups: dict = defaultdict(
-        lambda: defaultdict(lambda: {"true_len": 0.0, "hit_len": 0.0, "d": [], "false": 0.0})
+        lambda: defaultdict(
+            lambda: {"true_len": 0.0, "hit_len": 0.0, "d": [], "false": 0.0, "all_len": 0.0}
+        )
     )
-    cols = ("recall", "rms_mm", "p95_mm", "max_mm", "false_mm")
+    cols = ("recall", "rms_mm", "p95_mm", "max_mm", "false_mm", "seen")
     header = f"{'case / method':34s} {'kind':5s} " + " ".join(f"{c:>8s}" for c in cols)
     print(header)
     print("-" * len(header))
-    for i, case in enumerate(cases(args.quick)):
-        scan = simulate_panel(spec_for(case, length))
+    if args.sweep:
+        runs = []
+        for k in range(args.sweep):
+            spec = random_spec(args.sweep_from + k, length)
+            profiles = "+".join(sorted({s.profile for s in spec.stringers}))
+            runs.append((f"#{args.sweep_from + k} {profiles}-{spec.skin.shape}", spec, "mixed"))
+    else:
+        runs = []
+        for case in cases(args.quick):
+            label = f"{case.profile}-{case.skin}{'-' + case.variant if case.variant else ''}"
+            runs.append((label, spec_for(case, length), case.profile))
+    for i, (label, spec, group) in enumerate(runs):
+        scan = simulate_panel(spec)
         methods = [("corner+bspline", args.voxel, run_corner)]
         if i < args.paper:
             methods.append(("paper(iss3d+pcurve)", args.paper_voxel, run_paper))
         for name, voxel, fn in methods:
             t0 = time.perf_counter()
-            curves = fn(filtered(scan.points, voxel))
+            cloud = filtered(scan.points, voxel)
+            curves = fn(cloud)
             dt = time.perf_counter() - t0
-            acc = score(curves, scan.truth)
-            label = f"{case.profile}-{case.skin}{'-' + case.variant if case.variant else ''}"
+            acc = score(curves, scan.truth, cloud)
             for kind in sorted(k for k in acc if k != "any"):
                 print(_row(f"{label} {name} ({dt:.1f}s)", acc, kind))
-                tgt = groups[(case.profile, kind, name)]
+                tgt = groups[(group, kind, name)]
                 a = acc[kind]
                 tgt[kind]["true_len"] += a["true_len"]
                 tgt[kind]["hit_len"] += a["hit_len"]
+                tgt[kind]["all_len"] += a["all_len"]
                 tgt[kind]["d"] += a["d"]
-            groups[(case.profile, "any", name)]["any"]["false"] += acc["any"]["false"]
+            groups[(group, "any", name)]["any"]["false"] += acc["any"]["false"]
     print()
     print("Per profile and corner kind (all skins)")
     print(header)

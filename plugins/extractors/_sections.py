@@ -172,8 +172,23 @@ def _wall_points(abc: Arr, si: Idx, beta: Arr, c0: Arr, top: Arr, tol: Arr, clea
     return cand[ok]
 
 
+def _plane(coef: Arr, g: Idx, x1: Arr, x2: Arr) -> Arr:
+    """coef[g, 0] + coef[g, 1] x1 + coef[g, 2] x2 for grouped points."""
+    return coef[g, 0] + coef[g, 1] * x1 + coef[g, 2] * x2
+
+
+def _robust_sigma(g: Idx, res: Arr, n: int) -> Arr:
+    """Per group, 1.4826 × the median absolute residual (inf for empty groups)."""
+    return np.nan_to_num(1.4826 * grouped_quantile(g, np.abs(res), 0.5, n), nan=np.inf)
+
+
 def fit_sections(
-    abc: Arr, si: Idx, wall_height: Arr, chain: Idx, cfg: SectionConfig, wall_win: Arr
+    abc: Arr,
+    si: Idx,
+    wall_height: Arr,
+    chain: Idx,
+    cfg: SectionConfig,
+    wall_win: Arr,
 ) -> tuple[Arr, Arr, Arr, Arr, Arr]:
     """Skin and wall fits per station.
 
@@ -219,8 +234,19 @@ def fit_sections(
         det = 1.0 - beta[:, 2] * alpha[:, 2]
         b0 = (beta[:, 0] + beta[:, 1] * a0 + beta[:, 2] * (alpha[:, 0] + alpha[:, 1] * a0)) / det
         c0 = alpha[:, 0] + alpha[:, 1] * a0 + alpha[:, 2] * b0
-        tol_s = np.clip(3.0 * rs, 0.06, 0.25)
-        tol_w = np.clip(3.0 * rw, 0.08, 1.5)
+        # robust scales (median absolute residual): one stray point among a sparse
+        # wall's few cannot hold the tolerance open for itself
+        tol_s = np.clip(
+            3.5
+            * _robust_sigma(ssi[skin], sc[skin] - _plane(alpha, ssi[skin], sa[skin], sb[skin]), k),
+            0.06,
+            0.25,
+        )
+        tol_w = np.clip(
+            3.5 * _robust_sigma(si[wall], b[wall] - _plane(beta, si[wall], a[wall], c[wall]), k),
+            0.08,
+            1.5,
+        )
     a_lo, a_hi = np.full(k, np.inf), np.full(k, -np.inf)
     np.minimum.at(a_lo, si[wall], a[wall])
     np.maximum.at(a_hi, si[wall], a[wall])

@@ -180,38 +180,6 @@ def _cell_layer(uv: Arr, h: Arr, cell: float, q: float, lo: float, hi: float) ->
     return mean[:, :2], mean[:, 2]
 
 
-def _cell_mode(uv: Arr, h: Arr, cell: float, width: float) -> tuple[Arr, Arr]:
-    """Per (u, v) cell: position and height of the densest height window of ``width``."""
-    ij = np.floor((uv - uv.min(0)) / cell).astype(np.int64)
-    key = ij[:, 0] * (ij[:, 1].max() + 1) + ij[:, 1]
-    order = np.lexsort((h, key))
-    ks, hs = key[order], h[order]
-    span = float(hs.max() - hs.min()) + 2.0 * width + 1.0
-    comp = ks * span + (hs - hs.min())
-    dens = np.searchsorted(comp, comp + width, side="right") - np.arange(comp.size)
-    _, counts = np.unique(ks, return_counts=True)
-    grp = np.repeat(np.arange(counts.size), counts)
-    best = np.full(counts.size, -1)
-    np.maximum.at(best, grp, dens)
-    first = np.full(counts.size, comp.size)
-    hit = np.flatnonzero(dens == best[grp])
-    np.minimum.at(first, grp[hit], hit)
-    mode = hs[first] + 0.5 * width
-    sel = np.abs(hs - mode[grp]) <= width
-    cnt = np.bincount(grp[sel], minlength=counts.size)
-    ok = cnt >= 3
-    uvs = uv[order]
-    mean = (
-        np.stack(
-            [np.bincount(grp[sel], uvs[sel, k], counts.size) for k in (0, 1)]
-            + [np.bincount(grp[sel], hs[sel], counts.size)],
-            axis=1,
-        )[ok]
-        / cnt[ok, None]
-    )
-    return mean[:, :2], mean[:, 2]
-
-
 def _als_weights(r: Arr, p_above: float, trim: float) -> Arr:
     w = np.where(r > 0.0, p_above, 1.0 - p_above)
     w[r > trim] = 0.0
@@ -231,11 +199,40 @@ def _als_fit(surf: _Surface, uv: Arr, z: Arr, p_above: float, trim: float) -> No
         w = _als_weights(z - b @ surf.coef, p_above, trim)
 
 
+def _quadratic(uv: Arr, scale: float) -> Arr:
+    u, v = uv[:, 0] / scale, uv[:, 1] / scale
+    return np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v])
+
+
+def _lower_quadratic(uv: Arr, h: Arr, scale: float) -> tuple[Arr, float]:
+    """Quadratic lower envelope of per-cell low heights (asymmetric least squares,
+    2 % weight above the fit, none beyond 3 mm above once converged). Returns the
+    coefficients and the fraction of cells within 0.5 mm of it (how well a smooth skin
+    explains the low layer: high for the true skin side, low for the stringers' tops)."""
+    x = _quadratic(uv, scale)
+    w = np.ones_like(h)
+    coef = np.zeros(6)
+    for it in range(30):
+        sw = np.sqrt(w)
+        coef = np.linalg.lstsq(x * sw[:, None], h * sw, rcond=None)[0]
+        r = h - x @ coef
+        w = np.where(r > 0.0, 0.02, 0.98)
+        if it >= 10:
+            w[r > 3.0] = 0.0
+    return coef, float(np.mean(np.abs(h - x @ coef) < 0.5))
+
+
 def fit_skin(points: Arr, knot_mm: float = 100.0, grid_mm: float = 2.0) -> SkinModel:
     """Fit the skin model to a coarse cloud.
 
     points : (N, 3) float64, mm, scan frame (a voxel-downsampled cloud is enough).
     knot_mm : knot spacing of the bicubic height field (panel deformation scale).
+
+    The principal plane of the cloud gives the panel axes; the side the stringers
+    stand on is the one whose lower envelope is a smooth surface (the skin) rather
+    than the stringers' flange tops and crowns. A quadratic lower envelope of per-cell
+    low heights starts the spline, so tall, wide or many stringers covering most of
+    the skin cannot pull the start onto their tops.
     """
     origin = points.mean(0)
     _, _, vt = np.linalg.svd(
@@ -244,18 +241,24 @@ def fit_skin(points: Arr, knot_mm: float = 100.0, grid_mm: float = 2.0) -> SkinM
     axes = vt.copy()
     axes[2] = np.cross(axes[0], axes[1])
     q = (points - origin) @ axes.T
-    box = np.array([q[:, :2].min(0) - 1.0, q[:, :2].max(0) + 1.0])
-    surf = _Surface(box, max(knot_mm, 20.0))
-    uv_c, z_c = _cell_mode(q[:, :2], q[:, 2], 10.0, 1.0)
-    _als_fit(surf, uv_c, z_c, 0.5, 3.0)
-    r = q[:, 2] - surf(q[:, :2])
-    if np.count_nonzero(r > 2.0) < np.count_nonzero(r < -2.0):
+    scale = float(np.abs(q[:, :2]).max()) + 1.0
+    best = None
+    for sign in (1.0, -1.0):
+        uv_c, z_c = _cell_layer(q[:, :2], sign * q[:, 2], 20.0, 0.05, -0.5, 0.5)
+        coef, fit = _lower_quadratic(uv_c, z_c, scale)
+        if best is None or fit > best[0]:
+            best = (fit, sign, coef)
+    _, sign, coef = best
+    if sign < 0:
         axes[1:] *= -1.0  # turn n (and e2, to stay right-handed) towards the stringers
         q = (points - origin) @ axes.T
-        box = np.array([q[:, :2].min(0) - 1.0, q[:, :2].max(0) + 1.0])
-        surf = _Surface(box, max(knot_mm, 20.0))
-        uv_c, z_c = _cell_mode(q[:, :2], q[:, 2], 10.0, 1.0)
-        _als_fit(surf, uv_c, z_c, 0.5, 3.0)
+        coef = coef * np.array([1.0, 1.0, -1.0, 1.0, -1.0, 1.0])  # v changed sign
+    box = np.array([q[:, :2].min(0) - 1.0, q[:, :2].max(0) + 1.0])
+    surf = _Surface(box, max(knot_mm, 20.0))
+    # start the spline as the quadratic envelope (sampled on a 10 mm grid)
+    gu, gv = np.meshgrid(*(np.arange(box[0, k], box[1, k] + 10.0, 10.0) for k in (0, 1)))
+    g = np.column_stack([gu.ravel(), gv.ravel()])
+    surf.fit(g, _quadratic(g, scale) @ coef, np.ones(len(g)))
     bq = surf.design(q[:, :2])
     for cell, quant, lo, hi, p_above, trim in _PASSES:
         uv_c, z_c = _cell_layer(q[:, :2], q[:, 2] - bq @ surf.coef, cell, quant, lo, hi)

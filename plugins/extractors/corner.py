@@ -25,7 +25,7 @@ from gluekit_plugins.extractors._locate import FOOT_LO_MM, Located, locate
 from gluekit_plugins.extractors._skin import SkinModel, fit_skin
 from pydantic import Field
 
-from gluekit.api import Cloud, Params, Plugin, RunContext, SeamPoints, StageError
+from gluekit.api import Cloud, Params, Plugin, RunContext, SeamPoints, StageError, voxel_groups
 
 CELL_MM = 1.0
 # stations run this far beyond the detected fragments; the fits decide where data is
@@ -110,10 +110,13 @@ class CornerParams(Params):
 
 
 def _coarse(points: np.ndarray, voxel: float) -> np.ndarray:
-    import open3d as o3d
-
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array(points)))
-    return np.asarray(pcd.voxel_down_sample(voxel).points)
+    """(M, 3) centroids of the points in each ``voxel`` mm cube (the skin model's input;
+    gluekit's own grouping: no open3d import on the run's path)."""
+    inverse, counts = voxel_groups(points, voxel, points.min(0))
+    return (
+        np.stack([np.bincount(inverse, points[:, k], len(counts)) for k in range(3)], 1)
+        / (counts[:, None])
+    )
 
 
 def _stations(q: np.ndarray, params: CornerParams, foot_hi: float) -> tuple[np.ndarray, ...]:
@@ -317,5 +320,4 @@ plugin = Plugin(
     params=CornerParams,
     run=run,
     example={"min_wall_mm": 1.5, "max_gap_mm": 30.0},
-    needs=("open3d",),
 )

@@ -147,3 +147,42 @@ def test_min_wall_selects_steps_or_webs():
     assert [s.kind for s in webs] == ["web"] and [s.kind for s in steps] == ["step"]
     assert 22.7 <= webs[0].wall_height_mm <= 25.3  # web face 23 mm, top flange above it
     assert steps[0].wall_height_mm == pytest.approx(2.0, abs=0.15)
+
+
+def _wide_hats_spec(**stringer):
+    """Four tall, wide hats on a doubly curved panel wider than it is long: the
+    stringers' tops cover a large share of what the scanner sees."""
+    from gluekit_plugins.sim import PanelSpec, ScannerSpec, SkinSpec, StringerSpec
+
+    hat = {"profile": "hat", "web_height_mm": 33.0, "crown_width_mm": 33.0}
+    hat.update(stringer)
+    return PanelSpec(
+        skin=SkinSpec(
+            shape="double", length_mm=120.0, margin_mm=100.0, hoop_radius_mm=2000.0, sag_mm=1.7
+        ),
+        stringers=tuple(StringerSpec(**hat) for _ in range(4)),
+        stringer_pitch_mm=215.0,
+        scanner=ScannerSpec(tilts_deg=(-40.0, 40.0), stripe_width_mm=180.0),
+        seed=8,  # a tracker frame where a fit started on all points lands on the crowns
+    )
+
+
+def test_skin_found_under_wide_tall_stringers():
+    from gluekit_plugins.extractors._skin import fit_skin
+    from gluekit_plugins.sim import simulate_panel
+
+    scan = simulate_panel(_wide_hats_spec(foot_width_mm=28.0))
+    skin = fit_skin(scan.points[::4])
+    for seam in scan.truth["seams"]:  # the true corners lie on the skin model (edges: ±0.3)
+        h = skin.local(np.array(seam["points"]))[:, 2]
+        assert np.abs(np.median(h)) < 0.3, (seam["id"], np.median(h))
+    found = corner.run(Cloud(scan.points), corner.params(), RunContext())
+    # the six inner seams; the two outermost sit where the skin model is still ~0.2 mm
+    # low (panel edge, 55 mm of double curvature) and are missed: a known gap
+    truth = [np.array(t["points"]) for t in scan.truth["seams"]]
+    for s in found:
+        samples = bspline.run(s, bspline.params(), RunContext()).sample(0.5)[2]
+        d = np.min([dist_to_polyline(samples, t) for t in truth], axis=0)
+        assert np.sqrt(np.mean(d**2)) < 0.05, (s.id, np.sqrt(np.mean(d**2)))
+    assert len(found) >= 6
+
