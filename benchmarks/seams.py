@@ -13,7 +13,8 @@ and the fitted curves (sampled every 0.5 mm) are compared with the simulator's t
   within 1.5 mm of one, grouped by that seam's kind);
 * false: output length farther than 1.5 mm from every true seam;
 * seen: fraction of true seam length the scan observed (>= 5 points within
-  1.5 mm); recall counts only that length, since a shadowed corner cannot be located.
+  1.5 mm); recall counts only that length, since a shadowed corner cannot be located;
+  recall_all counts all of it.
 
 Usage: ``python benchmarks/seams.py [--quick] [--paper N] [--paper-voxel MM] [--voxel MM]
 [--sweep N [--sweep-from SEED]]``; ``--sweep`` scores N random panels (``random_spec``)
@@ -94,7 +95,9 @@ def random_spec(seed: int, length_mm: float) -> PanelSpec:
             )
         )
     shape = str(rng.choice(["flat", "cylinder", "double"]))
+    pitch = float(rng.uniform(110.0, 220.0))
     skin = SkinSpec(
+        margin_mm=0.5 * pitch + 40.0,  # the skin runs on past the outer stringers' feet
         shape=shape,  # type: ignore[arg-type]
         length_mm=length_mm,
         hoop_radius_mm=float(rng.uniform(1500.0, 4000.0)),
@@ -117,7 +120,7 @@ def random_spec(seed: int, length_mm: float) -> PanelSpec:
         name=f"sweep{seed}",
         skin=skin,
         stringers=tuple(strs),
-        stringer_pitch_mm=float(rng.uniform(110.0, 220.0)),
+        stringer_pitch_mm=pitch,
         scanner=scanner,
         seed=seed,
     )
@@ -185,15 +188,23 @@ def score(curves, truth: dict, cloud: Cloud | None = None) -> dict:
     samples = [c.sample(0.5)[2] for c in curves]
     tree = cKDTree(np.asarray(cloud.points)) if cloud is not None else None
     out: dict = defaultdict(
-        lambda: {"true_len": 0.0, "hit_len": 0.0, "d": [], "false": 0.0, "all_len": 0.0}
+        lambda: {
+            "true_len": 0.0,
+            "hit_len": 0.0,
+            "d": [],
+            "false": 0.0,
+            "all_len": 0.0,
+            "hit_all": 0.0,
+        }
     )
     for kind, line in seams:
         seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
         w = np.r_[seg, 0.0] / 2 + np.r_[0.0, seg] / 2
         out[kind]["all_len"] += float(w.sum())
+        near = np.min([polyline_dist(line, s) for s in samples], axis=0) if samples else np.inf
+        out[kind]["hit_all"] += float(w[near < 0.5].sum())
         if tree is not None:
             w = w * observed(line, tree)
-        near = np.min([polyline_dist(line, s) for s in samples], axis=0) if samples else np.inf
         out[kind]["true_len"] += float(w.sum())
         out[kind]["hit_len"] += float(w[near < 0.5].sum())
     for s in samples:
@@ -225,7 +236,11 @@ def _row(name: str, acc: dict, kind: str) -> str:
     a = acc[kind]
     d = np.concatenate(a["d"]) if a["d"] else np.zeros(0)
     rec = a["hit_len"] / a["true_len"] if a["true_len"] else float("nan")
-    seen = f" {a['true_len'] / a['all_len']:6.3f}" if a.get("all_len") else ""
+    seen = (
+        f" {a['true_len'] / a['all_len']:8.3f} {a['hit_all'] / a['all_len']:10.3f}"
+        if a.get("all_len")
+        else ""
+    )
     if len(d) == 0:
         dash = f"{'-':>8s} " * 3
         return f"{name:34s} {kind:5s} {rec:7.3f} {dash}{acc['any']['false']:9.1f}{seen}"
@@ -247,10 +262,17 @@ def main() -> None:
     length = 250.0 if args.quick else 400.0
     groups: dict = defaultdict(
         lambda: defaultdict(
-            lambda: {"true_len": 0.0, "hit_len": 0.0, "d": [], "false": 0.0, "all_len": 0.0}
+            lambda: {
+                "true_len": 0.0,
+                "hit_len": 0.0,
+                "d": [],
+                "false": 0.0,
+                "all_len": 0.0,
+                "hit_all": 0.0,
+            }
         )
     )
-    cols = ("recall", "rms_mm", "p95_mm", "max_mm", "false_mm", "seen")
+    cols = ("recall", "rms_mm", "p95_mm", "max_mm", "false_mm", "seen", "recall_all")
     header = f"{'case / method':34s} {'kind':5s} " + " ".join(f"{c:>8s}" for c in cols)
     print(header)
     print("-" * len(header))
@@ -283,6 +305,7 @@ def main() -> None:
                 tgt[kind]["true_len"] += a["true_len"]
                 tgt[kind]["hit_len"] += a["hit_len"]
                 tgt[kind]["all_len"] += a["all_len"]
+                tgt[kind]["hit_all"] += a["hit_all"]
                 tgt[kind]["d"] += a["d"]
             groups[(group, "any", name)]["any"]["false"] += acc["any"]["false"]
     print()

@@ -91,7 +91,10 @@ class CornerParams(Params):
         4.0, gt=0.5, le=30.0, description="Height of wall above the corner used for the wall fit."
     )
     min_length_mm: float = Field(
-        20.0, ge=1.0, description="Seams (parts) shorter than this are dropped."
+        20.0,
+        ge=1.0,
+        description="Seams (parts) with less than this length backed by data (bridged gaps "
+        "not counted) are dropped.",
     )
     skin_voxel_mm: float = Field(
         2.0,
@@ -207,7 +210,10 @@ def _seam_parts(corner, valid, chain, height, across, skin: SkinModel, params: C
         h = float(np.median(height[idx]))
         for part in _assemble.split_parts(corner[idx], idx, params.min_gap_mm, params.max_gap_mm):
             p = corner[part.index]
-            if np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)) < params.min_length_mm:
+            length = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+            bridged = float(np.sum(part.gaps[:, 1] - part.gaps[:, 0])) if len(part.gaps) else 0.0
+            # a part must be backed by data over min_length_mm, not only span it
+            if length - bridged < params.min_length_mm:
                 continue
             d = p[-1] - p[0]
             parts.append((part, h))
