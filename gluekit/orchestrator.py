@@ -229,7 +229,7 @@ def _seam_entries(st: ScanState) -> list[dict[str, Any]]:
     out = []
     if st.curves:
         for c in st.curves:
-            _, _, pts = c.sample(1.0)
+            _, _, pts = c.sample(0.995)  # ≤ 1 mm apart after rounding to 0.1 µm
             path = by_id.get(c.seam_id)
             meta = path.meta if path is not None else {}
             process = None

@@ -232,9 +232,15 @@ class Curve:
         u_tab, s_tab = self.arc_length_table()
         length = s_tab[-1]
         m = max(2, int(np.ceil(length / step_mm)) + 1)
-        s = np.linspace(0.0, length, m)
-        u = np.interp(s, s_tab, u_tab)
-        return u, s, self.evaluate(u)
+        for _ in range(4):  # the table is a chord sum: where it falls short, add samples
+            s = np.linspace(0.0, length, m)
+            u = np.interp(s, s_tab, u_tab)
+            pts = self.evaluate(u)
+            worst = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).max(initial=0.0))
+            if worst <= step_mm:
+                break
+            m = int(np.ceil(m * worst / step_mm)) + 1
+        return u, s, pts
 
     def normals_at(self, u: NDArray[Any]) -> tuple[FloatArray, FloatArray]:
         """Skin and wall unit normals at parameters ``u`` (linear, renormalised)."""

@@ -1,10 +1,12 @@
 """Coarse seam detection: wall-foot points rasterised over the skin, linked into chains.
 
 A wall foot is where a surface leaves the skin: points a few tenths of a millimetre
-above the skin model (``foot_lo``–``foot_hi`` mm). Measured from the *skin*, this band
-never contains a stringer's internal corners (those stand on a flange top, at least a
-flange thickness above the skin). The foot points are rasterised on the skin's (u, v)
-plane, connected into thin fragments, and collinear fragments are chained across gaps.
+above the skin model (``foot_lo``–``foot_hi`` mm), or, where a step's face was not seen
+at all, skin cells bordering a raised surface (``step_edge_cells``). Measured from the
+*skin*, this band never contains a stringer's internal corners (those stand on a
+flange top, at least a flange thickness above the skin). The foot points are
+rasterised on the skin's (u, v) plane, connected into thin fragments, and collinear
+fragments are chained across gaps.
 """
 
 from __future__ import annotations
@@ -17,6 +19,10 @@ from scipy import ndimage
 
 Arr = NDArray[np.float64]
 Idx = NDArray[np.int64]
+
+
+# the highest step (flange thickness) whose edge alone marks a corner, mm
+STEP_MAX_MM = 8.0
 
 
 @dataclass(frozen=True)
@@ -45,15 +51,64 @@ class Stations:
 
 def foot_raster(
     uv: Arr, r: Arr, lo: float, hi: float, cell: float, min_count: int = 1
-) -> tuple[Arr, Arr]:
-    """Cells (integer (P, 2) indices from ``base``) holding ``min_count`` wall-foot points."""
-    foot = uv[(r >= lo) & (r <= hi)]
-    if len(foot) == 0:
-        return np.zeros((0, 2)), np.zeros(2)
-    base = foot.min(0) - 2.0 * cell
-    ij = np.floor((foot - base) / cell).astype(np.int64)
-    cells, counts = np.unique(ij, axis=0, return_counts=True)
-    return cells[counts >= min_count], base
+) -> tuple[Idx, Idx, Arr]:
+    """Cells (integer (P, 2) indices from ``base``) holding ``min_count`` wall-foot
+    points, and the step-edge cells (``step_edge_cells``) farther than 3 cells from any
+    of them, on the same grid: (foot cells, edge cells, base)."""
+    none = np.zeros((0, 2), np.int64)
+    sel = (r > -1.0) & (r < 100.0)
+    if not sel.any():
+        return none, none, np.zeros(2)
+    base = uv[sel].min(0) - 2.0 * cell
+    ij = np.floor((uv - base) / cell).astype(np.int64)
+    foot = (r >= lo) & (r <= hi)
+    cells, counts = np.unique(ij[foot], axis=0, return_counts=True)
+    cells = cells[counts >= min_count].reshape(-1, 2)
+    edges = step_edge_cells(ij[sel], r[sel], lo, hi)
+    if len(edges) and len(cells):
+        # where a foot line exists the face was seen; a second, offset line beside it
+        # (e.g. a shadow's edge) would only disturb it
+        shape = np.maximum(cells.max(0), edges.max(0)) + 5
+        near_foot = np.zeros(shape, bool)
+        near_foot[cells[:, 0], cells[:, 1]] = True
+        near_foot = ndimage.binary_dilation(near_foot, structure=np.ones((7, 7)))
+        edges = edges[~near_foot[edges[:, 0], edges[:, 1]]]
+    return cells, edges, base
+
+
+def along_seams(edge_frags: list[Fragment], foot_frags: list[Fragment], tol_deg: float = 10.0):
+    """The edge fragments running along the panel's seams (within ``tol_deg`` of the
+    foot fragments' length-weighted main direction): a flange's end meets the skin
+    across the stringer, and is not a seam to seal. All of them when no foot fragment
+    gives a direction."""
+    if not foot_frags:
+        return edge_frags
+    d = np.array([f.direction * (f.hi - f.lo) for f in foot_frags])
+    main = np.linalg.eigh(d.T @ d)[1][:, -1]
+    cos = np.cos(np.deg2rad(tol_deg))
+    return [f for f in edge_frags if abs(float(f.direction @ main)) >= cos]
+
+
+def step_edge_cells(
+    ij: Idx, r: Arr, skin_hi: float, top_lo: float, step_hi: float = STEP_MAX_MM
+) -> Idx:
+    """Skin cells (a point below ``skin_hi`` mm over the skin) next to a raised cell (two
+    or more points ``top_lo``–``step_hi`` mm up, none lower): where a step's face was
+    not seen — too steep for the passes' view, or shadowed — the skin still ends at the
+    flange it carries. Internal corners stand on a flange, not on the skin, and a top
+    flange overhanging the skin is higher than ``step_hi``: neither qualifies."""
+    shape = ij.max(0) + 2
+    flat = ij[:, 0] * shape[1] + ij[:, 1]
+    n = int(shape[0] * shape[1])
+    skin = np.zeros(n, bool)
+    skin[flat[r < skin_hi]] = True
+    below = np.zeros(n, bool)
+    below[flat[r < top_lo]] = True
+    up = (r >= top_lo) & (r <= step_hi)
+    raised = (np.bincount(flat[up], minlength=n) >= 2) & ~below
+    raised = ndimage.binary_dilation(raised.reshape(shape), structure=np.ones((3, 3)))
+    edge = np.flatnonzero(skin & raised.ravel())
+    return np.c_[edge // shape[1], edge % shape[1]]
 
 
 def fragments(

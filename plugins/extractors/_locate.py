@@ -15,8 +15,13 @@ FOOT_LO_MM = 0.2
 def wall_side(abc: np.ndarray, si: np.ndarray, chain: np.ndarray, foot_hi: float) -> np.ndarray:
     """+1/−1 per station: which way along w the wall rises (majority per chain)."""
     b, c = abc[:, 1], abc[:, 2]
-    sel = (c > foot_hi + 0.2) & (c < 4.0) & (np.abs(b) < 3.0)
+    # raised points beside the face vote for the wall's side, skin-level points against
+    # it; the face's own points do not vote (a station placed on it splits them evenly)
+    beside = (np.abs(b) < 3.0) & (np.abs(b) > 0.5)
+    sel = beside & (c > foot_hi + 0.2) & (c < 4.0)
+    low = beside & (np.abs(c) < 0.15)
     vote = np.bincount(chain[si[sel]], np.sign(b[sel]), chain.max() + 1)
+    vote -= np.bincount(chain[si[low]], np.sign(b[low]), chain.max() + 1)
     return np.where(vote[chain] < 0, -1.0, 1.0)
 
 
@@ -25,7 +30,8 @@ class Located:
     """Per-station corner fits (K stations). corner, skin_n, wall_n, across : (K, 3) scan
     frame; along : (K,) mm offset of the corner along the station tangent; height : (K,)
     wall height mm; valid : (K,) bool; counts : (K, 2) skin/wall points; rms : (K,) mm;
-    ends : (K, 2, 3) the corner line at the first and last wall point along the slab."""
+    ends : (K, 2, 3) the corner line at the first and last wall point along the slab;
+    from_edge : (K,) bool, located by ``_sections.edge_bracket`` (no wall points)."""
 
     corner: np.ndarray
     skin_n: np.ndarray
@@ -37,6 +43,7 @@ class Located:
     counts: np.ndarray
     rms: np.ndarray
     ends: np.ndarray
+    from_edge: np.ndarray
 
     def take(self, idx: np.ndarray) -> Located:
         """The stations ``idx`` (reordered)."""
@@ -142,6 +149,13 @@ def locate(
     alpha, beta, bc, counts, rms, span = _sections.fit_sections(
         abc, si, height, chain, cfg, wall_win
     )
+    # stations without wall points: the face's foot bracketed from the skin and the top
+    b_edge, edge_ok = _sections.edge_bracket(abc, si, alpha, len(uv), cfg)
+    from_edge = edge_ok & (counts[:, 1] < min_counts[1])
+    beta[from_edge] = np.c_[b_edge, np.zeros((len(b_edge), 2))][from_edge]
+    bc[from_edge] = np.c_[np.zeros(len(b_edge)), b_edge, alpha[:, 0] + alpha[:, 2] * b_edge][
+        from_edge
+    ]
     # the wall's height measured along the fitted wall (inclined hat walls leave the column)
     bw = beta[si0, 0] + beta[si0, 1] * abc0[:, 0] + beta[si0, 2] * abc0[:, 2]
     on_wall = (np.abs(abc0[:, 1] - bw) < 0.6) & (abc0[:, 2] > FOOT_LO_MM)
@@ -164,11 +178,12 @@ def locate(
     sn /= np.linalg.norm(sn, axis=1, keepdims=True)
     wn /= np.linalg.norm(wn, axis=1, keepdims=True)
     cos = np.sum(sn * wn, 1)
-    valid = (counts[:, 0] >= min_counts[0]) & (counts[:, 1] >= min_counts[1]) & (rms < 0.15)
+    valid = (counts[:, 0] >= min_counts[0]) & ((counts[:, 1] >= min_counts[1]) | from_edge)
+    valid &= rms < 0.15
     valid &= (np.abs(bc[:, 1]) < 1.5) & (np.abs(bc[:, 2]) < 0.5) & (cos > -0.3) & (cos < 0.8)
     valid &= np.isfinite(height) & (height > 2.0 * FOOT_LO_MM)
     # a wall leans the same way all along its seam: a station whose wall fit leans
     # > ~8° off its chain's median (a few stray wall points) is not trusted
     lean = _sections.chain_median(beta[:, 2], valid, chain)
     valid &= np.abs(beta[:, 2] - lean) < 0.14
-    return Located(corner, sn, wn, across, bc[:, 0], height, valid, counts, rms, ends)
+    return Located(corner, sn, wn, across, bc[:, 0], height, valid, counts, rms, ends, from_edge)

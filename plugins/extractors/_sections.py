@@ -158,6 +158,21 @@ def chain_median(value: Arr, good: NDArray[np.bool_], chain: Idx) -> Arr:
     return out
 
 
+def _chain_weighted_median(value: Arr, weight: Arr, use: NDArray[np.bool_], chain: Idx) -> Arr:
+    """Per station, the weighted median of ``value`` over the ``use`` stations of its
+    chain (0 where none has weight)."""
+    out = np.zeros(len(value))
+    for c in np.unique(chain):
+        sel = np.flatnonzero((chain == c) & use)
+        if len(sel) == 0:
+            continue
+        o = sel[np.argsort(value[sel])]
+        cw = np.cumsum(weight[o])
+        if cw[-1] > 0:
+            out[chain == c] = value[o[min(np.searchsorted(cw, 0.5 * cw[-1]), len(o) - 1)]]
+    return out
+
+
 def _wall_points(abc: Arr, si: Idx, beta: Arr, c0: Arr, top: Arr, tol: Arr, clear: float) -> Idx:
     """Indices (ascending) of the points in each station's wall band: ``clear`` to
     ``top`` above the corner height ``c0`` and within ``tol`` of the wall fit ``beta``.
@@ -225,9 +240,15 @@ def fit_sections(
         beta, nw, rw, spread = grouped_lsq(si[wall], xw[wall], b[wall], None, k, ridge, prior)
         if it == 0:
             # A wall seen in one or two scan rows cannot give its own tilt: borrow
-            # the chain's typical tilt, as informative as 5 points 0.3 mm apart.
+            # the chain's typical tilt (the median over its stations whose wall band
+            # spans 0.3 mm), as informative as 5 points 0.3 mm apart. A low step's
+            # band is too short for that (the few that pass are contaminated), so a
+            # chain with fewer than 10 takes the information-weighted median over all
+            # its walled stations.
             good = (spread[:, 2] >= 0.3) & (nw >= 8)
-            prior[:, 2] = chain_median(beta[:, 2], good, chain)
+            n_good = np.bincount(chain[good], minlength=chain.max(initial=0) + 1)[chain]
+            weighted = _chain_weighted_median(beta[:, 2], nw * spread[:, 2] ** 2, nw >= 3, chain)
+            prior[:, 2] = np.where(n_good >= 10, chain_median(beta[:, 2], good, chain), weighted)
             ridge[:, 1] = 5.0 * wall_win**2 / 3.0 * 0.1
             ridge[:, 2] = 5.0 * 0.3**2
         a0 = np.bincount(si[wall], a[wall], k) / np.maximum(nw, 1.0)
@@ -252,3 +273,43 @@ def fit_sections(
     np.maximum.at(a_hi, si[wall], a[wall])
     span = np.c_[np.minimum(a_lo, a0), np.maximum(a_hi, a0)]
     return alpha, beta, np.c_[a0, b0, c0], np.c_[ns, nw], np.maximum(rs, rw), span
+
+
+def _kth_smallest(g: Idx, v: Arr, k: int, n: int) -> Arr:
+    """Per group, the k-th smallest value (k = 0: the minimum; inf where fewer)."""
+    out = np.full(n, np.inf)
+    if len(g) == 0:
+        return out
+    order = np.lexsort((v, g))
+    gs, vs = g[order], v[order]
+    grp, start, counts = np.unique(gs, return_index=True, return_counts=True)
+    ok = counts > k
+    out[grp[ok]] = vs[start[ok] + k]
+    return out
+
+
+def edge_bracket(
+    abc: Arr, si: Idx, alpha: Arr, n: int, cfg: SectionConfig
+) -> tuple[Arr, NDArray[np.bool_]]:
+    """Where a step's face holds no points (seen too steeply, or shadowed), its foot is
+    bracketed by the last skin point and the first raised point across the corner.
+
+    Returns the face position b (n,) mm in station coordinates (wall side +b): the top's
+    edge (its third-nearest raised point, so one lifted outlier cannot pull it; the
+    skin's last points fall short of the face, often in the flange's shadow), the face
+    taken perpendicular to the skin; and whether the bracket holds (>= 15 skin and >= 5
+    raised points, the two sides 0.8 mm apart at most)."""
+    a, b, c = abc.T
+    r = c - _plane(alpha, si, a, b)  # height above the station's skin plane
+    near = np.abs(b) < 3.0
+    skin = near & (np.abs(a) <= cfg.window) & (np.abs(r) <= 0.1)
+    b_skin = _kth_smallest(si[skin], -b[skin], 2, n)
+    b_skin = -b_skin
+    top = near & (r >= cfg.foot_hi) & (r <= cfg.wall_fit_height + 2.0)
+    top &= b >= b_skin[si] - 0.2
+    b_top = _kth_smallest(si[top], b[top], 2, n)
+    n_skin = np.bincount(si[skin], minlength=n)
+    n_top = np.bincount(si[top], minlength=n)
+    gap = b_top - b_skin
+    ok = (n_skin >= 15) & (n_top >= 5) & (gap > -0.2) & (gap < 0.8)
+    return np.where(ok, b_top, 0.0), ok

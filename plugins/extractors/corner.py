@@ -12,7 +12,11 @@
    fresh stations along their corners, extended beyond their ends (``_restation``);
    the second pass, with wall slabs widened where walls are sparsely sampled, gives
    the result. Stations whose fits are thin, off their neighbours or leaning unlike
-   their wall are dropped.
+   their wall are dropped. Where a step's face holds no points at all (too steep for
+   the passes' view), the raster also marks skin cells bordering the flange
+   (``_chains.step_edge_cells``) and the corner is taken at the flange's edge over the
+   skin (``_sections.edge_bracket``), for stretches longer than 10 mm; such seams
+   carry a warning (~0.1 mm instead of ~0.01 mm).
 4. Selection by wall height (``min_wall_mm``/``max_wall_mm``), stable ids
    (``_labels``), short gaps bridged and recorded, long gaps split with a warning.
 """
@@ -30,6 +34,9 @@ from gluekit.api import Cloud, Params, Plugin, RunContext, SeamPoints, StageErro
 CELL_MM = 1.0
 # stations run this far beyond the detected fragments; the fits decide where data is
 EXTEND_MM = 100.0
+# stretches without wall points shorter than twice this are bridged, longer ones are
+# located from the step's edge (``_sections.edge_bracket``)
+EDGE_ONLY_BEYOND_MM = 5.0
 
 
 class CornerParams(Params):
@@ -123,8 +130,10 @@ def _coarse(points: np.ndarray, voxel: float) -> np.ndarray:
 
 
 def _stations(q: np.ndarray, params: CornerParams, foot_hi: float) -> tuple[np.ndarray, ...]:
-    cells, base = _chains.foot_raster(q[:, :2], q[:, 2], FOOT_LO_MM, foot_hi, CELL_MM)
-    frags = _chains.fragments(cells, base, CELL_MM, min(params.min_length_mm, 10.0), 1.5)
+    cells, edges, base = _chains.foot_raster(q[:, :2], q[:, 2], FOOT_LO_MM, foot_hi, CELL_MM)
+    min_len = min(params.min_length_mm, 10.0)
+    frags = _chains.fragments(cells, base, CELL_MM, min_len, 1.5)
+    frags += _chains.along_seams(_chains.fragments(edges, base, CELL_MM, min_len, 1.5), frags)
     uv, chain, s, has = [], [], [], []
     for ci, ch in enumerate(_chains.chains(frags)):
         st = _chains.chain_stations(ch, params.step_mm, 3.0, EXTEND_MM)
@@ -146,6 +155,23 @@ def _wall_windows(count: np.ndarray, chain: np.ndarray, params: CornerParams) ->
         idx = np.flatnonzero(chain == c)
         n[idx] = _assemble.running_median(count[idx].astype(float), 5)
     return np.clip(base * 8.0 / np.maximum(n, 1.0), base, 10.0)
+
+
+def _prefer_fitted(valid, from_edge, s_mm, chain, reach_mm: float) -> np.ndarray:
+    """Keep an edge-located station (``Located.from_edge``) only farther than
+    ``reach_mm`` along its chain from every station fitted on its wall: short stretches
+    without wall points are bridged from fitted stations, which is more precise."""
+    out = valid.copy()
+    for c in np.unique(chain):
+        sel = chain == c
+        fit_s = np.sort(s_mm[sel & valid & ~from_edge])
+        edge = np.flatnonzero(sel & valid & from_edge)
+        if len(edge) == 0 or len(fit_s) == 0:
+            continue
+        pos = np.clip(np.searchsorted(fit_s, s_mm[edge]), 1, max(len(fit_s) - 1, 1))
+        near = np.minimum(np.abs(fit_s[pos] - s_mm[edge]), np.abs(fit_s[pos - 1] - s_mm[edge]))
+        out[edge[near <= reach_mm]] = False
+    return out
 
 
 def _drop_crowded(corner: np.ndarray, valid: np.ndarray, chain: np.ndarray, min_step: float):
@@ -172,7 +198,18 @@ def _reject_jumps(corner: np.ndarray, valid: np.ndarray, chain: np.ndarray) -> n
         p = corner[idx]
         med = np.stack([_assemble.running_median(p[:, j], 5) for j in range(3)], 1)
         dev = np.linalg.norm(p - med, axis=1)
-        lim = max(0.06, 6.0 * 1.4826 * float(np.median(dev)))
+        lim = np.full(len(idx), max(0.06, 6.0 * 1.4826 * float(np.median(dev))))
+        if len(idx) >= 16:
+            # the 5 stations at each end have no centred window (the edge-padded median
+            # is the end value itself): test them against the line of their inner
+            # neighbours' medians, for gross errors only (the line is extrapolated)
+            k = np.arange(len(idx))
+            for ends, inner in ((k[:5], k[5:11]), (k[-5:], k[-11:-5])):
+                c0 = med[inner].mean(0)
+                d = np.linalg.svd(med[inner] - c0)[2][0]  # the seam's local direction
+                r = p[ends] - c0
+                dev[ends] = np.linalg.norm(r - np.outer(r @ d, d), axis=1)
+                lim[ends] = np.maximum(lim[ends], 0.25)
         out[idx[dev > lim]] = False
     return out
 
@@ -274,6 +311,7 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
     loc, chain = loc.take(perm), chain[perm]
     valid = _reject_jumps(loc.corner, loc.valid, chain)
     valid = _drop_crowded(loc.corner, valid, chain, 0.3 * params.step_mm)
+    valid = _prefer_fitted(valid, loc.from_edge, s_mm[perm], chain, EDGE_ONLY_BEYOND_MM)
     parts, geoms, names = _seam_parts(
         loc.corner, valid, chain, loc.height, loc.across, skin, params
     )
@@ -300,6 +338,12 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
                     f"corner: seam {sid} starts after a {part.gap_before_mm:.0f} mm gap "
                     f"(> max_gap_mm {params.max_gap_mm:g}); seam split"
                 )
+        n_edge = int(np.count_nonzero(loc.from_edge[part.index]))
+        if n_edge:
+            ctx.warn(
+                f"corner: seam {sid}: {n_edge} of {len(part.index)} points located from "
+                "the step's edge (its face was not seen); expect ~0.1 mm there, not ~0.01"
+            )
         pts, s_n, w_n, gaps = _part_points(loc, part, along)
         out.append(
             SeamPoints(
