@@ -295,7 +295,7 @@ def edge_bracket(
     bracketed by the last skin point and the first raised point across the corner.
 
     Returns the face position b (n,) mm in station coordinates (wall side +b): the top's
-    edge (its third-nearest raised point, so one lifted outlier cannot pull it; the
+    edge (its second-nearest raised point, so one lifted outlier cannot pull it; the
     skin's last points fall short of the face, often in the flange's shadow), the face
     taken perpendicular to the skin; and whether the bracket holds (>= 15 skin and >= 5
     raised points, the two sides 0.8 mm apart at most)."""
@@ -307,7 +307,7 @@ def edge_bracket(
     b_skin = -b_skin
     top = near & (r >= cfg.foot_hi) & (r <= cfg.wall_fit_height + 2.0)
     top &= b >= b_skin[si] - 0.2
-    b_top = _kth_smallest(si[top], b[top], 2, n)
+    b_top = _kth_smallest(si[top], b[top], 1, n)
     n_skin = np.bincount(si[skin], minlength=n)
     n_top = np.bincount(si[top], minlength=n)
     gap = b_top - b_skin

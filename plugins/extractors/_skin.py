@@ -9,8 +9,10 @@ lies above it.
 
 Why a lower envelope and not a plane: fuselage panels are curved (hoop radius down to
 ~1.5 m), doubly curved, sagging or twisted, and the stringers cover a large part of
-the skin. Asymmetric least squares on per-cell low-layer heights follows the skin
-through all of that while ignoring flange tops, hats and webs.
+the skin. The start is a quadratic found by RANSAC on per-cell low heights, for both
+sides of the principal plane: the stringer side is the one where one smooth surface
+holds most cells with few below it. Asymmetric least squares passes on finer cells
+then follow the skin through all of that while ignoring flange tops, hats and webs.
 """
 
 from __future__ import annotations
@@ -26,6 +28,9 @@ from scipy.sparse.linalg import spsolve
 
 Arr = NDArray[np.float64]
 _CHUNK = 1 << 16  # points per block in SkinModel.local
+# half-width of the band around the start surface that counts a cell as skin, mm (a
+# quadratic is within ~1 mm of a 1.5 m hoop radius over 800 mm)
+SKIN_BAND_MM = 1.0
 
 # (cell size mm, low quantile, window below, window above, ALS weight above, trim above mm)
 _PASSES = (
@@ -204,22 +209,36 @@ def _quadratic(uv: Arr, scale: float) -> Arr:
     return np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v])
 
 
-def _lower_quadratic(uv: Arr, h: Arr, scale: float) -> tuple[Arr, float]:
-    """Quadratic lower envelope of per-cell low heights (asymmetric least squares,
-    2 % weight above the fit, none beyond 3 mm above once converged). Returns the
-    coefficients and the fraction of cells within 0.5 mm of it (how well a smooth skin
-    explains the low layer: high for the true skin side, low for the stringers' tops)."""
+def _lower_quadratic(uv: Arr, h: Arr, scale: float, trials: int = 400) -> tuple[Arr, float]:
+    """The smooth surface under most of the per-cell low heights: RANSAC over quadratic
+    height fields, scoring cells within ``SKIN_BAND_MM`` of the surface minus three
+    times those more than ``2 × SKIN_BAND_MM`` below it (the skin is the lowest layer: a
+    flange-top layer has skin under it), then least squares on the inliers.
+
+    Asymmetric least squares is not enough here: with the skin seen only beside the
+    stringers, a quadratic can bend under it around a hat and still be a lower
+    envelope. Returns the coefficients and the score as a fraction of the cells (high
+    for the skin side, low for the stringers' tops)."""
     x = _quadratic(uv, scale)
-    w = np.ones_like(h)
-    coef = np.zeros(6)
-    for it in range(30):
-        sw = np.sqrt(w)
-        coef = np.linalg.lstsq(x * sw[:, None], h * sw, rcond=None)[0]
-        r = h - x @ coef
-        w = np.where(r > 0.0, 0.02, 0.98)
-        if it >= 10:
-            w[r > 3.0] = 0.0
-    return coef, float(np.mean(np.abs(h - x @ coef) < 0.5))
+    n = len(h)
+    if n < 6:
+        return np.zeros(6), 0.0
+    rng = np.random.default_rng(0)
+    picks = np.array([rng.choice(n, 6, replace=False) for _ in range(trials)])
+    best, best_score = np.zeros(6), -np.inf
+    for lo in range(0, trials, 100):
+        sub = picks[lo : lo + 100]
+        coefs = np.array([np.linalg.lstsq(x[p], h[p], rcond=None)[0] for p in sub])
+        r = h[None, :] - coefs @ x.T
+        score = np.sum(np.abs(r) <= SKIN_BAND_MM, 1) - 3 * np.sum(r < -2 * SKIN_BAND_MM, 1)
+        k = int(np.argmax(score))
+        if score[k] > best_score:
+            best, best_score = coefs[k], float(score[k])
+    for _ in range(3):  # refine on the inliers
+        inl = np.abs(h - x @ best) <= SKIN_BAND_MM
+        if np.count_nonzero(inl) >= 6:
+            best = np.linalg.lstsq(x[inl], h[inl], rcond=None)[0]
+    return best, best_score / n
 
 
 def fit_skin(points: Arr, knot_mm: float = 100.0, grid_mm: float = 2.0) -> SkinModel:
@@ -230,9 +249,9 @@ def fit_skin(points: Arr, knot_mm: float = 100.0, grid_mm: float = 2.0) -> SkinM
 
     The principal plane of the cloud gives the panel axes; the side the stringers
     stand on is the one whose lower envelope is a smooth surface (the skin) rather
-    than the stringers' flange tops and crowns. A quadratic lower envelope of per-cell
-    low heights starts the spline, so tall, wide or many stringers covering most of
-    the skin cannot pull the start onto their tops.
+    than the stringers' flange tops and crowns. A quadratic under most per-cell low
+    heights (``_lower_quadratic``) starts the spline, so tall, wide or many stringers
+    covering much of the skin cannot pull the start onto their tops.
     """
     origin = points.mean(0)
     _, _, vt = np.linalg.svd(

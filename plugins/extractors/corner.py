@@ -168,8 +168,10 @@ def _prefer_fitted(valid, from_edge, s_mm, chain, reach_mm: float) -> np.ndarray
         edge = np.flatnonzero(sel & valid & from_edge)
         if len(edge) == 0 or len(fit_s) == 0:
             continue
-        pos = np.clip(np.searchsorted(fit_s, s_mm[edge]), 1, max(len(fit_s) - 1, 1))
-        near = np.minimum(np.abs(fit_s[pos] - s_mm[edge]), np.abs(fit_s[pos - 1] - s_mm[edge]))
+        pos = np.searchsorted(fit_s, s_mm[edge])
+        after = fit_s[np.minimum(pos, len(fit_s) - 1)]
+        before = fit_s[np.maximum(pos - 1, 0)]
+        near = np.minimum(np.abs(after - s_mm[edge]), np.abs(before - s_mm[edge]))
         out[edge[near <= reach_mm]] = False
     return out
 

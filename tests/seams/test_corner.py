@@ -186,3 +186,73 @@ def test_skin_found_under_wide_tall_stringers():
         assert np.sqrt(np.mean(d**2)) < 0.05, (s.id, np.sqrt(np.mean(d**2)))
     assert len(found) >= 6
 
+
+
+def _single(profile: str, scanner: dict, seed: int, **stringer):
+    from gluekit_plugins.sim import PanelSpec, ScannerSpec, StringerSpec, simulate_panel
+
+    spec = PanelSpec(
+        skin={"shape": "flat", "length_mm": 120.0, "margin_mm": 120.0},
+        stringers=(StringerSpec(profile=profile, **stringer),),
+        scanner=ScannerSpec(stripe_width_mm=180.0, **scanner),
+        seed=seed,
+    )
+    return simulate_panel(spec)
+
+
+def _seam_errors(found, scan) -> list[tuple[str, float, float]]:
+    truth = [np.array(t["points"]) for t in scan.truth["seams"]]
+    out = []
+    for s in found:
+        samples = bspline.run(s, bspline.params(), RunContext()).sample(0.5)[2]
+        d = np.min([dist_to_polyline(samples, t) for t in truth], axis=0)
+        out.append((s.id, float(np.sqrt(np.mean(d**2))), float(d.max())))
+    return out
+
+
+def test_unseen_step_face_located_from_the_flange_edge():
+    # a tall hat, its feet 25 mm out, scanned from ±27°: the rays meet the feet's outer
+    # faces beyond the scanner's 82° incidence limit, so those faces hold no points
+    scan = _single(
+        "hat",
+        {"tilts_deg": (-27.0, 27.0), "line_pitch_mm": 0.9, "point_pitch_mm": 0.37},
+        seed=4,
+        thickness_mm=3.7,
+        web_height_mm=43.0,
+        foot_width_mm=25.0,
+        crown_width_mm=22.0,
+        wall_angle_deg=78.0,
+    )
+    ctx = RunContext()
+    found = corner.run(Cloud(scan.points), corner.params(max_wall_mm=5.0), ctx)
+    assert len(found) == 2
+    for sid, rms, worst in _seam_errors(found, scan):  # ~0.1 mm, up to ~0.3 at the ends
+        assert rms < 0.1 and worst < 0.4, (sid, rms, worst)
+    assert any("located from the step's edge" in m.text for m in ctx.messages)
+
+
+def test_low_step_keeps_its_own_tilt():
+    # a 1.65 mm heel step: no station's wall band spans 0.3 mm, so the chain's tilt
+    # prior comes from all its stations, not from the few contaminated ones
+    scan = _single(
+        "l",
+        {"tilts_deg": (-35.0, 35.0), "range_sigma_mm": 0.03},
+        seed=5,
+        thickness_mm=1.65,
+        heel_mm=3.6,
+    )
+    found = corner.run(Cloud(scan.points), corner.params(max_wall_mm=5.0), RunContext())
+    assert len(found) == 2
+    for sid, rms, worst in _seam_errors(found, scan):
+        assert rms < 0.03 and worst < 0.1, (sid, rms, worst)
+
+
+def test_edge_stations_only_far_from_fitted_ones():
+    from gluekit_plugins.extractors.corner import _prefer_fitted
+
+    valid = np.ones(6, bool)
+    from_edge = np.array([False, True, True, True, True, True])
+    s_mm = np.array([0.0, 3.0, 4.5, 9.0, 20.0, 30.0])
+    kept = _prefer_fitted(valid, from_edge, s_mm, np.zeros(6, np.int64), 5.0)
+    # one fitted station is enough to decide (this once raised IndexError)
+    assert kept.tolist() == [True, False, False, True, True, True]
