@@ -158,21 +158,6 @@ def chain_median(value: Arr, good: NDArray[np.bool_], chain: Idx) -> Arr:
     return out
 
 
-def _chain_weighted_median(value: Arr, weight: Arr, use: NDArray[np.bool_], chain: Idx) -> Arr:
-    """Per station, the weighted median of ``value`` over the ``use`` stations of its
-    chain (0 where none has weight)."""
-    out = np.zeros(len(value))
-    for c in np.unique(chain):
-        sel = np.flatnonzero((chain == c) & use)
-        if len(sel) == 0:
-            continue
-        o = sel[np.argsort(value[sel])]
-        cw = np.cumsum(weight[o])
-        if cw[-1] > 0:
-            out[chain == c] = value[o[min(np.searchsorted(cw, 0.5 * cw[-1]), len(o) - 1)]]
-    return out
-
-
 def _wall_points(abc: Arr, si: Idx, beta: Arr, c0: Arr, top: Arr, tol: Arr, clear: float) -> Idx:
     """Indices (ascending) of the points in each station's wall band: ``clear`` to
     ``top`` above the corner height ``c0`` and within ``tol`` of the wall fit ``beta``.
@@ -242,13 +227,12 @@ def fit_sections(
             # A wall seen in one or two scan rows cannot give its own tilt: borrow
             # the chain's typical tilt (the median over its stations whose wall band
             # spans 0.3 mm), as informative as 5 points 0.3 mm apart. A low step's
-            # band is too short for that (the few that pass are contaminated), so a
-            # chain with fewer than 10 takes the information-weighted median over all
-            # its walled stations.
+            # band is too short for that (the few that pass hold fillet or noise), so
+            # a chain with fewer than 10 takes the face perpendicular to the skin, as
+            # a flange's edge is (``edge_bracket`` assumes the same).
             good = (spread[:, 2] >= 0.3) & (nw >= 8)
             n_good = np.bincount(chain[good], minlength=chain.max(initial=0) + 1)[chain]
-            weighted = _chain_weighted_median(beta[:, 2], nw * spread[:, 2] ** 2, nw >= 3, chain)
-            prior[:, 2] = np.where(n_good >= 10, chain_median(beta[:, 2], good, chain), weighted)
+            prior[:, 2] = np.where(n_good >= 10, chain_median(beta[:, 2], good, chain), 0.0)
             ridge[:, 1] = 5.0 * wall_win**2 / 3.0 * 0.1
             ridge[:, 2] = 5.0 * 0.3**2
         a0 = np.bincount(si[wall], a[wall], k) / np.maximum(nw, 1.0)

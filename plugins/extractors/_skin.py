@@ -28,13 +28,16 @@ from scipy.sparse.linalg import spsolve
 
 Arr = NDArray[np.float64]
 _CHUNK = 1 << 16  # points per block in SkinModel.local
+
 # half-width of the band around the start surface that counts a cell as skin, mm (a
 # quadratic is within ~1 mm of a 1.5 m hoop radius over 800 mm)
 SKIN_BAND_MM = 1.0
 
-# (cell size mm, low quantile, window below, window above, ALS weight above, trim above mm)
+# (cell size mm, low quantile, window below, window above, ALS weight above, trim above
+# mm); the first pass trusts only cells the start counted as skin: a flange top 2 mm
+# up where no skin is seen beside it must not lift the surface
 _PASSES = (
-    (20.0, 0.10, -1.0, 3.0, 0.10, 4.0),
+    (20.0, 0.10, -1.0, 3.0, 0.10, SKIN_BAND_MM),
     (10.0, 0.10, -0.4, 0.6, 0.05, 0.8),
     (5.0, 0.10, -0.15, 0.3, 0.05, 0.4),
 )
