@@ -145,8 +145,14 @@ def _line_fragment(uv: Arr, min_length: float, max_width: float) -> Fragment | N
     if hi - lo < min_length:
         return None
     perp = (uv - centre) @ np.array([-d[1], d[0]])
-    deg = 2 if hi - lo > 40.0 else 1
-    res = perp - np.polyval(np.polyfit(s, perp, deg), s)
+    # thin about its own centre line (medians of 10 mm bins): a long seam may bow by
+    # several millimetres in any smooth shape, a blob of cells is wide everywhere
+    bins = np.floor((s - lo) / 10.0).astype(np.int64)
+    order = np.argsort(bins, kind="stable")
+    keys, start = np.unique(bins[order], return_index=True)
+    mids = np.array([np.median(s[g]) for g in np.split(order, start[1:])])
+    meds = np.array([np.median(perp[g]) for g in np.split(order, start[1:])])
+    res = perp - (np.interp(s, mids, meds) if len(keys) > 1 else meds[0])
     if np.percentile(np.abs(res), 90) > max_width:
         return None
     return Fragment(uv, centre, d, lo, hi)
