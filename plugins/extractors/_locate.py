@@ -150,8 +150,10 @@ def locate(
         abc, si, height, chain, cfg, wall_win
     )
     # stations without wall points: the face's foot bracketed from the skin and the top
-    b_edge, edge_ok = _sections.edge_bracket(abc, si, alpha, len(uv), cfg)
-    from_edge = edge_ok & (counts[:, 1] < min_counts[1])
+    bare = counts[:, 1] < min_counts[1]
+    mine = bare[si]  # only those stations' points
+    b_edge, edge_ok = _sections.edge_bracket(abc[mine], si[mine], alpha, len(uv), cfg)
+    from_edge = edge_ok & bare
     beta[from_edge] = np.c_[b_edge, np.zeros((len(b_edge), 2))][from_edge]
     bc[from_edge] = np.c_[np.zeros(len(b_edge)), b_edge, alpha[:, 0] + alpha[:, 2] * b_edge][
         from_edge

@@ -158,18 +158,19 @@ def chain_median(value: Arr, good: NDArray[np.bool_], chain: Idx) -> Arr:
     return out
 
 
-def _wall_points(abc: Arr, si: Idx, beta: Arr, c0: Arr, top: Arr, tol: Arr, clear: float) -> Idx:
+def _wall_points(
+    abc: Arr, si: Idx, beta: Arr, c0: Arr, top: Arr, tol: Arr, clear: float, pool: Idx
+) -> Idx:
     """Indices (ascending) of the points in each station's wall band: ``clear`` to
     ``top`` above the corner height ``c0`` and within ``tol`` of the wall fit ``beta``.
-    Only points above the lowest corner (most points are skin) are tested."""
-    lowest = float(c0[np.isfinite(c0)].min(initial=0.0))  # non-finite c0: no wall points
-    cand = np.flatnonzero(abc[:, 2] >= clear + lowest)
-    a, b, c = abc[cand].T
-    s = si[cand]
+    Only the ``pool`` points (ascending; those at least ``clear`` − 1 mm up: a valid
+    corner lies within 0.5 mm of the station's skin) are tested."""
+    a, b, c = abc[pool].T
+    s = si[pool]
     dc = c - c0[s]
     ok = (dc >= clear) & (dc <= top[s])
     ok &= np.abs(b - (beta[s, 0] + beta[s, 1] * a + beta[s, 2] * c)) <= tol[s]
-    return cand[ok]
+    return pool[ok]
 
 
 def _plane(coef: Arr, g: Idx, x1: Arr, x2: Arr) -> Arr:
@@ -178,8 +179,16 @@ def _plane(coef: Arr, g: Idx, x1: Arr, x2: Arr) -> Arr:
 
 
 def _robust_sigma(g: Idx, res: Arr, n: int) -> Arr:
-    """Per group, 1.4826 × the median absolute residual (inf for empty groups)."""
-    return np.nan_to_num(1.4826 * grouped_quantile(g, np.abs(res), 0.5, n), nan=np.inf)
+    """Per group, the RMS of the residuals within 2.5× their plain RMS (inf for empty
+    groups): one stray point among a sparse wall's few cannot set the scale. Bincounts
+    only (a per-group median costs a sort of every point, each iteration)."""
+    r2 = res * res
+    cnt = np.bincount(g, minlength=n).astype(float)
+    rms = np.sqrt(np.bincount(g, r2, n) / np.maximum(cnt, 1.0))
+    keep = r2 <= (2.5 * rms[g]) ** 2
+    cnt_k = np.bincount(g[keep], minlength=n).astype(float)
+    out = np.sqrt(np.bincount(g[keep], r2[keep], n) / np.maximum(cnt_k, 1.0))
+    return np.where(cnt > 0, out, np.inf)
 
 
 def fit_sections(
@@ -211,6 +220,7 @@ def fit_sections(
     alpha = np.zeros((k, 3))
     beta = np.zeros((k, 3))
     tol_s, tol_w = np.full(k, 0.25), np.full(k, 1.5)
+    pool = np.flatnonzero(c >= cfg.clear - 1.0)  # wall candidates (most points are skin)
     xs = np.column_stack([np.ones_like(sa), sa, sb])
     xw = np.column_stack([np.ones_like(a), a, c])
     prior = np.zeros((k, 3))
@@ -220,7 +230,7 @@ def fit_sections(
         db = sb - b0[ssi]
         skin = (db <= -cfg.clear) & (db >= -cfg.skin_width)
         skin &= np.abs(sc - cs) <= tol_s[ssi]
-        wall = _wall_points(abc, si, beta, c0, top, tol_w, cfg.clear)
+        wall = _wall_points(abc, si, beta, c0, top, tol_w, cfg.clear, pool)
         alpha, ns, rs, _ = grouped_lsq(ssi[skin], xs[skin], sc[skin], None, k)
         beta, nw, rw, spread = grouped_lsq(si[wall], xw[wall], b[wall], None, k, ridge, prior)
         if it == 0:
@@ -239,8 +249,8 @@ def fit_sections(
         det = 1.0 - beta[:, 2] * alpha[:, 2]
         b0 = (beta[:, 0] + beta[:, 1] * a0 + beta[:, 2] * (alpha[:, 0] + alpha[:, 1] * a0)) / det
         c0 = alpha[:, 0] + alpha[:, 1] * a0 + alpha[:, 2] * b0
-        # robust scales (median absolute residual): one stray point among a sparse
-        # wall's few cannot hold the tolerance open for itself
+        # robust scales (clipped RMS): one stray point among a sparse wall's few
+        # cannot hold the tolerance open for itself
         tol_s = np.clip(
             3.5
             * _robust_sigma(ssi[skin], sc[skin] - _plane(alpha, ssi[skin], sa[skin], sb[skin]), k),

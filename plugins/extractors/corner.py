@@ -270,8 +270,8 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
     points = cloud.points
     if len(points) < 1000:
         raise StageError(f"corner: only {len(points)} points in the cloud; need a panel scan")
-    # the skin model needs coverage, not density: about a million points are plenty
-    stride = max(1, len(points) // 1_000_000)
+    # the skin model needs coverage, not density: about half a million points are plenty
+    stride = max(1, len(points) // 500_000)
     skin = fit_skin(_coarse(points[::stride], params.skin_voxel_mm), params.skin_knot_mm)
     q = skin.local(points)
     foot_hi = min(1.5, max(0.5, params.min_wall_mm - 0.3))
