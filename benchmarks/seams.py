@@ -173,6 +173,11 @@ def polyline_dist(points: np.ndarray, line: np.ndarray) -> np.ndarray:
     return best
 
 
+def _tally() -> dict:
+    """Running sums of one kind's scores (lengths in mm, distances as arrays)."""
+    return {"true_len": 0.0, "hit_len": 0.0, "d": [], "false": 0.0, "all_len": 0.0, "hit_all": 0.0}
+
+
 def observed(line: np.ndarray, tree: cKDTree, radius_mm: float = 1.5) -> np.ndarray:
     """(M,) bool: the scan holds at least 5 points within ``radius_mm`` of the true corner
     point (stretches the scanner never saw, e.g. shadowed by a top flange, cannot count)."""
@@ -187,16 +192,7 @@ def score(curves, truth: dict, cloud: Cloud | None = None) -> dict:
     seams = [(t["kind"], np.array(t["points"])) for t in truth["seams"]]
     samples = [c.sample(0.5)[2] for c in curves]
     tree = cKDTree(np.asarray(cloud.points)) if cloud is not None else None
-    out: dict = defaultdict(
-        lambda: {
-            "true_len": 0.0,
-            "hit_len": 0.0,
-            "d": [],
-            "false": 0.0,
-            "all_len": 0.0,
-            "hit_all": 0.0,
-        }
-    )
+    out: dict = defaultdict(_tally)
     for kind, line in seams:
         seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
         w = np.r_[seg, 0.0] / 2 + np.r_[0.0, seg] / 2
@@ -260,18 +256,7 @@ def main() -> None:
     ap.add_argument("--sweep-from", type=int, default=0, help="first random panel's seed")
     args = ap.parse_args()
     length = 250.0 if args.quick else 400.0
-    groups: dict = defaultdict(
-        lambda: defaultdict(
-            lambda: {
-                "true_len": 0.0,
-                "hit_len": 0.0,
-                "d": [],
-                "false": 0.0,
-                "all_len": 0.0,
-                "hit_all": 0.0,
-            }
-        )
-    )
+    groups: dict = defaultdict(lambda: defaultdict(_tally))
     cols = ("recall", "rms_mm", "p95_mm", "max_mm", "false_mm", "seen", "recall_all")
     header = f"{'case / method':34s} {'kind':5s} " + " ".join(f"{c:>8s}" for c in cols)
     print(header)

@@ -5,7 +5,7 @@ Plugins import nothing else from gluekit, so the core can change inside.
 
 from gluekit.atomic import open_atomic, write_bytes, write_text
 from gluekit.errors import InputError, PluginError, StageError
-from gluekit.grid import voxel_groups
+from gluekit.grid import group_means, voxel_groups
 from gluekit.plugin import KINDS, Message, NoParams, Params, Plugin, RunContext, ScanState
 from gluekit.rotations import (
     abb_quaternion_from_rotation,
@@ -59,6 +59,7 @@ __all__ = [
     "apply_transform",
     "fanuc_wpr_deg_from_rotation",
     "frozen_array",
+    "group_means",
     "invert_transform",
     "kuka_abc_deg_from_rotation",
     "make_transform",

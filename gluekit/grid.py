@@ -1,6 +1,7 @@
 """Grouping points by the cube (voxel) they fall in, without Python loops.
 
-Used by the voxel-grid and outlier filters; numpy only.
+Used by the voxel-grid and outlier filters and the corner extractor's skin model;
+numpy only.
 """
 
 from __future__ import annotations
@@ -25,3 +26,13 @@ def voxel_groups(
     else:
         _, inverse, counts = np.unique(idx, axis=0, return_inverse=True, return_counts=True)
     return inverse.ravel(), counts
+
+
+def group_means(
+    values: NDArray[np.float64], inverse: NDArray[np.int64], counts: NDArray[np.int64]
+) -> NDArray[np.float64]:
+    """(V, C) mean of the (N, C) ``values`` per voxel, from ``voxel_groups``' output."""
+    sums = np.stack(
+        [np.bincount(inverse, values[:, k], len(counts)) for k in range(values.shape[1])], 1
+    )
+    return sums / counts[:, None]

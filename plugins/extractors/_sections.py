@@ -119,18 +119,6 @@ def grouped_lsq(
     return coef, cnt, rms, spread
 
 
-def grouped_quantile(g: Idx, v: Arr, q: float, n: int) -> Arr:
-    """q-quantile of v per group (NaN for empty groups)."""
-    out = np.full(n, np.nan)
-    if len(g) == 0:
-        return out
-    order = np.lexsort((v, g))
-    gs, vs = g[order], v[order]
-    grp, start, counts = np.unique(gs, return_index=True, return_counts=True)
-    out[grp] = vs[start + (q * (counts - 1)).astype(np.int64)]
-    return out
-
-
 def grouped_rise(g: Idx, v: Arr, gap: float, n: int) -> Arr:
     """Per group, the top of the run of values rising from the lowest one without a step
     larger than ``gap`` (the height of a wall face, ignoring overhangs above it)."""
@@ -178,26 +166,21 @@ def _plane(coef: Arr, g: Idx, x1: Arr, x2: Arr) -> Arr:
     return coef[g, 0] + coef[g, 1] * x1 + coef[g, 2] * x2
 
 
-def _robust_sigma(g: Idx, res: Arr, n: int) -> Arr:
-    """Per group, the RMS of the residuals within 2.5× their plain RMS (inf for empty
-    groups): one stray point among a sparse wall's few cannot set the scale. Bincounts
-    only (a per-group median costs a sort of every point, each iteration)."""
+def _robust_sigma(g: Idx, res: Arr, rms: Arr, cnt: Arr) -> Arr:
+    """Per group, the RMS of the residuals within 2.5× their plain ``rms`` (as
+    ``grouped_lsq`` returns it, with the group sizes ``cnt``; inf for empty groups): one
+    stray point among a sparse wall's few cannot set the scale. Bincounts only (a
+    per-group median costs a sort of every point, each iteration)."""
     r2 = res * res
-    cnt = np.bincount(g, minlength=n).astype(float)
-    rms = np.sqrt(np.bincount(g, r2, n) / np.maximum(cnt, 1.0))
     keep = r2 <= (2.5 * rms[g]) ** 2
+    n = len(rms)
     cnt_k = np.bincount(g[keep], minlength=n).astype(float)
     out = np.sqrt(np.bincount(g[keep], r2[keep], n) / np.maximum(cnt_k, 1.0))
     return np.where(cnt > 0, out, np.inf)
 
 
 def fit_sections(
-    abc: Arr,
-    si: Idx,
-    wall_height: Arr,
-    chain: Idx,
-    cfg: SectionConfig,
-    wall_win: Arr,
+    abc: Arr, si: Idx, wall_height: Arr, chain: Idx, cfg: SectionConfig, wall_win: Arr
 ) -> tuple[Arr, Arr, Arr, Arr, Arr]:
     """Skin and wall fits per station.
 
@@ -253,12 +236,15 @@ def fit_sections(
         # cannot hold the tolerance open for itself
         tol_s = np.clip(
             3.5
-            * _robust_sigma(ssi[skin], sc[skin] - _plane(alpha, ssi[skin], sa[skin], sb[skin]), k),
+            * _robust_sigma(
+                ssi[skin], sc[skin] - _plane(alpha, ssi[skin], sa[skin], sb[skin]), rs, ns
+            ),
             0.06,
             0.25,
         )
         tol_w = np.clip(
-            3.5 * _robust_sigma(si[wall], b[wall] - _plane(beta, si[wall], a[wall], c[wall]), k),
+            3.5
+            * _robust_sigma(si[wall], b[wall] - _plane(beta, si[wall], a[wall], c[wall]), rw, nw),
             0.08,
             1.5,
         )
@@ -297,8 +283,7 @@ def edge_bracket(
     r = c - _plane(alpha, si, a, b)  # height above the station's skin plane
     near = np.abs(b) < 3.0
     skin = near & (np.abs(a) <= cfg.window) & (np.abs(r) <= 0.1)
-    b_skin = _kth_smallest(si[skin], -b[skin], 2, n)
-    b_skin = -b_skin
+    b_skin = -_kth_smallest(si[skin], -b[skin], 2, n)  # the third-largest
     top = near & (r >= cfg.foot_hi) & (r <= cfg.wall_fit_height + 2.0)
     top &= b >= b_skin[si] - 0.2
     b_top = _kth_smallest(si[top], b[top], 1, n)

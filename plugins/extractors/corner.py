@@ -29,7 +29,16 @@ from gluekit_plugins.extractors._locate import FOOT_LO_MM, Located, locate
 from gluekit_plugins.extractors._skin import SkinModel, fit_skin
 from pydantic import Field
 
-from gluekit.api import Cloud, Params, Plugin, RunContext, SeamPoints, StageError, voxel_groups
+from gluekit.api import (
+    Cloud,
+    Params,
+    Plugin,
+    RunContext,
+    SeamPoints,
+    StageError,
+    group_means,
+    voxel_groups,
+)
 
 CELL_MM = 1.0
 # stations run this far beyond the detected fragments; the fits decide where data is
@@ -122,11 +131,7 @@ class CornerParams(Params):
 def _coarse(points: np.ndarray, voxel: float) -> np.ndarray:
     """(M, 3) centroids of the points in each ``voxel`` mm cube (the skin model's input;
     gluekit's own grouping: no open3d import on the run's path)."""
-    inverse, counts = voxel_groups(points, voxel, points.min(0))
-    return (
-        np.stack([np.bincount(inverse, points[:, k], len(counts)) for k in range(3)], 1)
-        / (counts[:, None])
-    )
+    return group_means(points, *voxel_groups(points, voxel, points.min(0)))
 
 
 def _stations(q: np.ndarray, params: CornerParams, foot_hi: float) -> tuple[np.ndarray, ...]:

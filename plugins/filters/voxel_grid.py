@@ -15,16 +15,11 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from gluekit.api import Cloud, Params, Plugin, RunContext, voxel_groups
+from gluekit.api import Cloud, Params, Plugin, RunContext, group_means, voxel_groups
 
 
 class VoxelGridParams(Params):
     size_mm: float = Field(0.2, gt=0, le=100, description="Voxel edge length, mm.")
-
-
-def _mean(values: np.ndarray, inverse: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    sums = np.stack([np.bincount(inverse, values[:, k], len(counts)) for k in range(3)], 1)
-    return sums / counts[:, None]
 
 
 def run(cloud: Cloud, params: VoxelGridParams, ctx: RunContext) -> Cloud:
@@ -33,12 +28,15 @@ def run(cloud: Cloud, params: VoxelGridParams, ctx: RunContext) -> Cloud:
     inverse, counts = voxel_groups(cloud.points, params.size_mm, origin)
     normals = colors = None
     if cloud.normals is not None:
-        normals = _mean(cloud.normals, inverse, counts)
+        normals = group_means(cloud.normals, inverse, counts)
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     if cloud.colors is not None:
-        colors = _mean(cloud.colors, inverse, counts)
+        colors = group_means(cloud.colors, inverse, counts)
     out = Cloud(
-        _mean(cloud.points, inverse, counts), frame=cloud.frame, normals=normals, colors=colors
+        group_means(cloud.points, inverse, counts),
+        frame=cloud.frame,
+        normals=normals,
+        colors=colors,
     )
     ctx.info(f"{len(cloud)} → {len(out)} points at {params.size_mm} mm voxels")
     return out

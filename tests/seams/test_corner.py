@@ -167,6 +167,16 @@ def _wide_hats_spec(**stringer):
     )
 
 
+def _seam_errors(found, scan) -> list[tuple[str, float, float]]:
+    truth = [np.array(t["points"]) for t in scan.truth["seams"]]
+    out = []
+    for s in found:
+        samples = bspline.run(s, bspline.params(), RunContext()).sample(0.5)[2]
+        d = np.min([dist_to_polyline(samples, t) for t in truth], axis=0)
+        out.append((s.id, float(np.sqrt(np.mean(d**2))), float(d.max())))
+    return out
+
+
 def test_skin_found_under_wide_tall_stringers():
     from gluekit_plugins.extractors._skin import fit_skin
     from gluekit_plugins.sim import simulate_panel
@@ -179,13 +189,9 @@ def test_skin_found_under_wide_tall_stringers():
     found = corner.run(Cloud(scan.points), corner.params(), RunContext())
     # the six inner seams; the two outermost sit where the skin model is still ~0.2 mm
     # low (panel edge, 55 mm of double curvature) and are missed: a known gap
-    truth = [np.array(t["points"]) for t in scan.truth["seams"]]
-    for s in found:
-        samples = bspline.run(s, bspline.params(), RunContext()).sample(0.5)[2]
-        d = np.min([dist_to_polyline(samples, t) for t in truth], axis=0)
-        assert np.sqrt(np.mean(d**2)) < 0.05, (s.id, np.sqrt(np.mean(d**2)))
+    for sid, rms, _ in _seam_errors(found, scan):
+        assert rms < 0.05, (sid, rms)
     assert len(found) >= 6
-
 
 
 def _single(profile: str, scanner: dict, seed: int, **stringer):
@@ -198,16 +204,6 @@ def _single(profile: str, scanner: dict, seed: int, **stringer):
         seed=seed,
     )
     return simulate_panel(spec)
-
-
-def _seam_errors(found, scan) -> list[tuple[str, float, float]]:
-    truth = [np.array(t["points"]) for t in scan.truth["seams"]]
-    out = []
-    for s in found:
-        samples = bspline.run(s, bspline.params(), RunContext()).sample(0.5)[2]
-        d = np.min([dist_to_polyline(samples, t) for t in truth], axis=0)
-        out.append((s.id, float(np.sqrt(np.mean(d**2))), float(d.max())))
-    return out
 
 
 def test_unseen_step_face_located_from_the_flange_edge():
