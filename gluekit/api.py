@@ -5,7 +5,7 @@ Plugins import nothing else from gluekit, so the core can change inside.
 
 from gluekit.atomic import open_atomic, write_bytes, write_text
 from gluekit.errors import InputError, PluginError, StageError
-from gluekit.grid import group_means, voxel_groups
+from gluekit.grid import group_means, voxel_firsts, voxel_groups
 from gluekit.plugin import KINDS, Message, NoParams, Params, Plugin, RunContext, ScanState
 from gluekit.rotations import (
     abb_quaternion_from_rotation,
@@ -69,6 +69,7 @@ __all__ = [
     "rotation_from_abb_quaternion",
     "rotation_from_fanuc_wpr_deg",
     "rotation_from_kuka_abc_deg",
+    "voxel_firsts",
     "voxel_groups",
     "write_bytes",
     "write_text",

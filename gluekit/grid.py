@@ -25,6 +25,20 @@ def _cell_keys(points: NDArray[np.float64], edge_mm: float, origin_mm) -> NDArra
     return ((cols[0] * dims[1] + cols[1]) * dims[2] + cols[2]).astype(np.int64)
 
 
+def _sorted_cells(points, edge_mm: float, origin_mm):
+    """(order, first): a stable argsort of the points by cube and, in that order, True
+    at the first point of each cube; None when the grid is too big for one key."""
+    key = _cell_keys(points, edge_mm, origin_mm)
+    if key is None:
+        return None
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    first = np.empty(len(key), dtype=bool)
+    first[:1] = True
+    np.not_equal(sorted_key[1:], sorted_key[:-1], out=first[1:])
+    return order, first
+
+
 def voxel_groups(
     points: NDArray[np.float64], edge_mm: float, origin_mm: NDArray[np.float64]
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -34,22 +48,29 @@ def voxel_groups(
     Returns (inverse (N,): each point's voxel, counts (V,): points per voxel); voxels
     are numbered in the order of their (i, j, k) index triples.
     """
-    key = _cell_keys(points, edge_mm, origin_mm)
-    if key is None:
+    cells = _sorted_cells(points, edge_mm, origin_mm)
+    if cells is None:
         idx = np.floor((points - origin_mm) / edge_mm).astype(np.int64)
         _, inverse, counts = np.unique(idx, axis=0, return_inverse=True, return_counts=True)
         return inverse.ravel(), counts
-    if len(key) == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    order = np.argsort(key, kind="stable")
-    sorted_key = key[order]
-    first = np.empty(len(key), dtype=bool)
-    first[0] = True
-    np.not_equal(sorted_key[1:], sorted_key[:-1], out=first[1:])
-    inverse = np.empty(len(key), dtype=np.int64)
+    order, first = cells
+    inverse = np.empty(len(order), dtype=np.int64)
     inverse[order] = np.cumsum(first) - 1
-    counts = np.diff(np.append(np.flatnonzero(first), len(key)))
+    counts = np.diff(np.append(np.flatnonzero(first), len(order)))
     return inverse, counts
+
+
+def voxel_firsts(
+    points: NDArray[np.float64], edge_mm: float, origin_mm: NDArray[np.float64]
+) -> NDArray[np.int64]:
+    """Index of the first point (in input order) of every occupied cube, ascending by
+    cube; the grid as in ``voxel_groups``."""
+    cells = _sorted_cells(points, edge_mm, origin_mm)
+    if cells is None:
+        idx = np.floor((points - origin_mm) / edge_mm).astype(np.int64)
+        return np.unique(idx, axis=0, return_index=True)[1]
+    order, first = cells
+    return order[first]
 
 
 def group_means(

@@ -22,6 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from gluekit.api import voxel_firsts
+
 FloatArray = NDArray[np.float64]
 
 
@@ -60,10 +62,13 @@ class Clearance:
         pad = gun.reach_mm + gun.cap_mm
         lo, hi = np.asarray(region_mm[0]) - pad, np.asarray(region_mm[1]) + pad
         pts = np.asarray(points, dtype=float)
-        if robot_from_cloud is not None:
-            pts = _to_robot(pts, np.asarray(robot_from_cloud, dtype=float), lo, hi)
-        voxel = gun.voxel_mm if gun.voxel_mm > 0 else 0.0
-        self.points = np.ascontiguousarray(_thin(pts, lo, hi, voxel))
+        m = np.eye(4) if robot_from_cloud is None else np.asarray(robot_from_cloud, dtype=float)
+        rot, shift = m[:3, :3], m[:3, 3]
+        # thinned in the cloud frame (cheaper: only the kept points are mapped)
+        pts = _thin(_near_box(pts, rot, shift, lo, hi), gun.voxel_mm)
+        pts = pts @ rot.T + shift
+        inside = np.all((pts >= lo) & (pts <= hi), axis=1)
+        self.points = np.ascontiguousarray(pts[inside])
         self.gun = gun
         # An unbalanced tree builds in less than half the time; queries are as fast here.
         self.tree = (
@@ -130,43 +135,24 @@ class Clearance:
         return np.where(valid, dist, np.inf).min(axis=1)
 
 
-def _thin(pts: FloatArray, lo: FloatArray, hi: FloatArray, voxel_mm: float) -> FloatArray:
-    """Points (N, 3) inside the box [lo, hi], one per ``voxel_mm`` cube (0: all), mm.
-
-    Cell indices per axis (cheaper than an (N, 3) floor and ``ravel_multi_index``);
-    the kept point of a cube is its first in input order.
-    """
-    if len(pts) == 0:
-        return pts.reshape(0, 3)
-    step = voxel_mm if voxel_mm > 0 else 1.0
-    dims = np.floor((hi - lo) / step).astype(np.int64) + 1
-    inside = np.ones(len(pts), dtype=bool)
-    key = np.zeros(len(pts), dtype=np.int64)
-    for j in range(3):
-        c = pts[:, j] - lo[j]
-        inside &= (c >= 0.0) & (pts[:, j] <= hi[j])
-        cell = (c * (1.0 / step)).astype(np.int64)
-        key = key * dims[j] + cell
-    if voxel_mm <= 0:
-        return pts[inside]
-    first = np.unique(key[inside], return_index=True)[1]
-    return pts[np.flatnonzero(inside)[first]]
+def _thin(pts: FloatArray, voxel_mm: float) -> FloatArray:
+    """Points (N, 3), one per ``voxel_mm`` cube (0: all), mm: the first of each cube in
+    input order."""
+    if len(pts) == 0 or voxel_mm <= 0:
+        return pts.reshape(-1, 3)
+    return pts[np.sort(voxel_firsts(pts, voxel_mm, pts.min(axis=0)))]
 
 
-def _to_robot(pts: FloatArray, robot_from_cloud: FloatArray, lo: FloatArray, hi: FloatArray):
-    """Cloud points (N, 3) near the robot-frame box [lo, hi], mapped to the robot frame.
-
-    The box's corners mapped into the cloud frame bound a larger axis-aligned box
-    there; points outside it cannot be in [lo, hi] and are dropped before mapping.
-    """
+def _near_box(pts: FloatArray, rot: FloatArray, shift: FloatArray, lo, hi) -> FloatArray:
+    """Cloud points (N, 3) that may map into the robot-frame box [lo, hi] under
+    ``rot @ p + shift``: the box's corners mapped into the cloud frame bound a larger
+    axis-aligned box there, and points outside it are dropped."""
     corners = np.array(
         [[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])]
     )
-    rot, t = robot_from_cloud[:3, :3], robot_from_cloud[:3, 3]
-    local = (corners - t) @ rot  # cloud_from_robot applied to the corners
+    local = (corners - shift) @ rot  # cloud_from_robot applied to the corners
     c_lo, c_hi = local.min(axis=0), local.max(axis=0)
     keep = np.ones(len(pts), dtype=bool)
     for j in range(3):
         keep &= (pts[:, j] >= c_lo[j]) & (pts[:, j] <= c_hi[j])
-    sub = pts[keep]
-    return np.einsum("ij,nj->ni", rot, sub) + t
+    return pts[keep]

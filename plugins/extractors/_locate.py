@@ -10,6 +10,9 @@ from gluekit_plugins.extractors import _sections
 from gluekit_plugins.extractors._skin import SkinModel
 
 FOOT_LO_MM = 0.2
+# points a valid station needs at full density (and at least, however thinned): skin
+# beside the corner, wall above it, or (no wall points) raised points across the edge
+MIN_COUNTS = {"skin": (15, 4), "wall": (3, 2), "top": (5, 2)}
 
 
 def wall_side(abc: np.ndarray, si: np.ndarray, chain: np.ndarray, foot_hi: float) -> np.ndarray:
@@ -48,6 +51,12 @@ class Located:
     def take(self, idx: np.ndarray) -> Located:
         """The stations ``idx`` (reordered)."""
         return Located(*(getattr(self, f.name)[idx] for f in fields(self)))
+
+    def extended(self, more: Located) -> Located:
+        """These stations followed by ``more``."""
+        return Located(
+            *(np.concatenate([getattr(self, f.name), getattr(more, f.name)]) for f in fields(self))
+        )
 
 
 def near_points(q: np.ndarray, uv: np.ndarray, reach: float) -> np.ndarray:
@@ -122,11 +131,14 @@ def locate(
     params: Any,
     foot_hi: float,
     wall_win=None,
-    min_counts: tuple[int, int] = (15, 3),
+    fraction: float = 1.0,
+    toward: np.ndarray | None = None,
 ) -> Located:
     """Fit every station's cross-section; see ``_sections``. ``wall_win`` : (K,) wall
-    slab half-lengths (default ``wall_window_mm``); ``min_counts``: skin and wall points
-    a valid station needs."""
+    slab half-lengths (default ``wall_window_mm``); ``fraction``: the share of the
+    cloud's points given (pass 1 thins dense scans), which scales the points a valid
+    station needs (``MIN_COUNTS``); ``toward`` : (K, 3) directions (scan frame) the wall side
+    must agree with (default: voted from the points, per chain)."""
     cfg = _sections.SectionConfig(
         window=params.window_mm,
         wall_window=max(params.wall_window_mm, params.window_mm),
@@ -140,7 +152,10 @@ def locate(
     origin, normal, tan, across, abc, si, abc0, si0 = slabs(
         points, q, skin, uv, chain, cfg, params.step_mm, wall_win
     )
-    side = wall_side(abc, si, chain, foot_hi)
+    if toward is None:
+        side = wall_side(abc, si, chain, foot_hi)
+    else:
+        side = np.where(np.sum(across * toward, 1) < 0.0, -1.0, 1.0)
     across = across * side[:, None]
     abc[:, 1] *= side[si]
     abc0[:, 1] *= side[si0]
@@ -150,9 +165,12 @@ def locate(
         abc, si, height, chain, cfg, wall_win
     )
     # stations without wall points: the face's foot bracketed from the skin and the top
-    bare = counts[:, 1] < min_counts[1]
+    need = {k: max(lo, int(np.ceil(n * fraction))) for k, (n, lo) in MIN_COUNTS.items()}
+    bare = counts[:, 1] < need["wall"]
     mine = bare[si]  # only those stations' points
-    b_edge, edge_ok = _sections.edge_bracket(abc[mine], si[mine], alpha, len(uv), cfg)
+    b_edge, edge_ok = _sections.edge_bracket(
+        abc[mine], si[mine], alpha, len(uv), cfg, need["skin"], need["top"]
+    )
     from_edge = edge_ok & bare
     beta[from_edge] = np.c_[b_edge, np.zeros((len(b_edge), 2))][from_edge]
     bc[from_edge] = np.c_[np.zeros(len(b_edge)), b_edge, alpha[:, 0] + alpha[:, 2] * b_edge][
@@ -180,7 +198,7 @@ def locate(
     sn /= np.linalg.norm(sn, axis=1, keepdims=True)
     wn /= np.linalg.norm(wn, axis=1, keepdims=True)
     cos = np.sum(sn * wn, 1)
-    valid = (counts[:, 0] >= min_counts[0]) & ((counts[:, 1] >= min_counts[1]) | from_edge)
+    valid = (counts[:, 0] >= need["skin"]) & ((counts[:, 1] >= need["wall"]) | from_edge)
     valid &= rms < 0.15
     valid &= (np.abs(bc[:, 1]) < 1.5) & (np.abs(bc[:, 2]) < 0.5) & (cos > -0.3) & (cos < 0.8)
     valid &= np.isfinite(height) & (height > 2.0 * FOOT_LO_MM)

@@ -114,3 +114,52 @@ def restation(
         np.concatenate(s_out),
         np.concatenate(n_out),
     )
+
+
+def extension(
+    corner_uv: Arr,
+    s_mm: Arr,
+    valid: NDArray[np.bool_],
+    chain: Idx,
+    step: float,
+    extend: float,
+    reach: float = 10.0,
+    span: float = 30.0,
+) -> tuple[Arr, Idx, Arr, Idx]:
+    """Stations beyond the chain ends that pass 2 found valid corners out to (its
+    stations ran ``extend`` mm past pass 1's data, and the seam went on further).
+
+    corner_uv : (K, 2) corners in skin (u, v), s_mm : (K,) station positions along their
+    chain, sorted within each chain. An end counts when a valid station lies within
+    ``reach`` mm of the chain's last station there and ten more within ``span``; new
+    stations continue the line fitted to those ``span`` mm of valid corners, every
+    ``step`` mm for ``extend`` mm. Returns uv (M, 2), group (M,): one id per extended end,
+    in station order along it, s (M,), and per group the station whose ``across`` the
+    wall side must match (G,)."""
+    uv_out, grp_out, s_out, ref = [], [], [], []
+    for c in np.unique(chain):
+        idx = np.flatnonzero(chain == c)
+        good = idx[valid[idx]]
+        if len(good) < 10:
+            continue
+        for sign in (-1.0, 1.0):
+            last = s_mm[good].max() if sign > 0 else s_mm[good].min()
+            bound = s_mm[idx].max() if sign > 0 else s_mm[idx].min()
+            if abs(bound - last) > reach:
+                continue
+            near = good[np.abs(s_mm[good] - last) <= span]
+            if len(near) < 10:
+                continue
+            new = bound + sign * step * np.arange(1, round(extend / step) + 1)
+            new = np.sort(new)
+            uv = np.stack(
+                [np.polyval(np.polyfit(s_mm[near], corner_uv[near, j], 1), new) for j in (0, 1)],
+                1,
+            )
+            uv_out.append(uv)
+            grp_out.append(np.full(len(new), len(ref)))
+            s_out.append(new)
+            ref.append(int(near[np.argmin(np.abs(s_mm[near] - last))]))
+    if not uv_out:
+        return np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64)
+    return np.concatenate(uv_out), np.concatenate(grp_out), np.concatenate(s_out), np.array(ref)

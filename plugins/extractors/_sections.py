@@ -269,7 +269,7 @@ def _kth_smallest(g: Idx, v: Arr, k: int, n: int) -> Arr:
 
 
 def edge_bracket(
-    abc: Arr, si: Idx, alpha: Arr, n: int, cfg: SectionConfig
+    abc: Arr, si: Idx, alpha: Arr, n: int, cfg: SectionConfig, min_skin: int, min_top: int
 ) -> tuple[Arr, NDArray[np.bool_]]:
     """Where a step's face holds no points (seen too steeply, or shadowed), its foot is
     bracketed by the last skin point and the first raised point across the corner.
@@ -277,8 +277,8 @@ def edge_bracket(
     Returns the face position b (n,) mm in station coordinates (wall side +b): the top's
     edge (its second-nearest raised point, so one lifted outlier cannot pull it; the
     skin's last points fall short of the face, often in the flange's shadow), the face
-    taken perpendicular to the skin; and whether the bracket holds (>= 15 skin and >= 5
-    raised points, the two sides 0.8 mm apart at most)."""
+    taken perpendicular to the skin; and whether the bracket holds (``min_skin`` skin
+    and ``min_top`` raised points, the two sides 0.8 mm apart at most)."""
     a, b, c = abc.T
     r = c - _plane(alpha, si, a, b)  # height above the station's skin plane
     near = np.abs(b) < 3.0
@@ -290,5 +290,5 @@ def edge_bracket(
     n_skin = np.bincount(si[skin], minlength=n)
     n_top = np.bincount(si[top], minlength=n)
     gap = b_top - b_skin
-    ok = (n_skin >= 15) & (n_top >= 5) & (gap > -0.2) & (gap < 0.8)
+    ok = (n_skin >= min_skin) & (n_top >= min_top) & (gap > -0.2) & (gap < 0.8)
     return np.where(ok, b_top, 0.0), ok

@@ -7,11 +7,13 @@
    band never holds a stringer's internal (flange-to-web) corners.
 3. Fine location (``_sections``): stations every ``step_mm``; per station the skin and
    the wall are fitted beside and above the fillet zone and intersected: the corner
-   point and both face normals (pointing into the air). Two passes: the first (half
-   the points) places the stations; chains that found one seam are joined and get
-   fresh stations along their corners, extended beyond their ends (``_restation``);
-   the second pass, with wall slabs widened where walls are sparsely sampled, gives
-   the result. Stations whose fits are thin, off their neighbours or leaning unlike
+   point and both face normals (pointing into the air). Two passes: the first (on
+   every k-th point, ~0.75 points/mm² left) places the stations; chains that found
+   one seam are joined and get fresh stations along their corners, extended 100 mm
+   beyond their ends (``_restation``); the second pass, on all points, with wall
+   slabs widened where walls are sparsely sampled, gives the result. Where its valid
+   corners run out to a chain's last station, the seam is followed on, 100 mm at a
+   time (``_extend_ends``). Stations whose fits are thin, off their neighbours or leaning unlike
    their wall are dropped. Where a step's face holds no points at all (too steep for
    the passes' view), the raster also marks skin cells bordering the flange
    (``_chains.step_edge_cells``) and the corner is taken at the flange's edge over the
@@ -46,6 +48,11 @@ EXTEND_MM = 100.0
 # stretches without wall points shorter than twice this are bridged, longer ones are
 # located from the step's edge (``_sections.edge_bracket``)
 EDGE_ONLY_BEYOND_MM = 5.0
+# pass 1 runs on every k-th point, k chosen to leave about this density (points/mm²);
+# the counts a valid station needs scale with it (``_locate.MIN_COUNTS``)
+PASS1_POINTS_PER_MM2 = 0.75
+# a seam running on past its stations is followed for up to this many more EXTEND_MMs
+MAX_EXTENSIONS = 5
 
 
 class CornerParams(Params):
@@ -221,6 +228,38 @@ def _reject_jumps(corner: np.ndarray, valid: np.ndarray, chain: np.ndarray) -> n
     return out
 
 
+def _sorted(loc: Located, chain, s_mm, wall_win):
+    """Stations re-sorted along each chain by their corners (which sit at their slab's
+    mean along-position, not at the station)."""
+    perm = np.lexsort((s_mm + loc.along, chain))
+    return loc.take(perm), chain[perm], s_mm[perm], wall_win[perm]
+
+
+def _extend_ends(points, q, skin: SkinModel, loc: Located, chain, s_mm, wall_win, params, foot_hi):
+    """Follow seams past the ends of their stations: where pass 2 found valid corners
+    out to a chain's last station (pass 1 saw the seam end more than ``EXTEND_MM``
+    short of where it is), lay stations another ``EXTEND_MM`` on along the corners' line
+    and fit them, until an end is found (at most ``MAX_EXTENSIONS`` times)."""
+    for _ in range(MAX_EXTENSIONS):
+        valid = _reject_jumps(loc.corner, loc.valid, chain)
+        uv, grp, s_new, ref = _restation.extension(
+            skin.local(loc.corner)[:, :2], s_mm, valid, chain, params.step_mm, EXTEND_MM
+        )
+        if len(uv) == 0:
+            break
+        win = np.array(
+            [np.median(wall_win[chain == chain[r]]) for r in ref]  # the chain's typical slab
+        )[grp]
+        more = locate(
+            points, q, skin, uv, grp, params, foot_hi, win, toward=loc.across[ref][grp]
+        )
+        loc = loc.extended(more)
+        chain = np.r_[chain, chain[ref][grp]]
+        s_mm, wall_win = np.r_[s_mm, s_new], np.r_[wall_win, win]
+        loc, chain, s_mm, wall_win = _sorted(loc, chain, s_mm, wall_win)
+    return loc, chain, s_mm, wall_win
+
+
 def _part_points(loc: Located, part, along: np.ndarray):
     """Points, normals and gaps of one part, ordered along ``along``; the corner line is
     carried out to the first and last wall point of the end stations (no extrapolation
@@ -276,17 +315,19 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
     if len(points) < 1000:
         raise StageError(f"corner: only {len(points)} points in the cloud; need a panel scan")
     # the skin model needs coverage, not density: about half a million points are plenty
-    stride = max(1, len(points) // 500_000)
-    skin = fit_skin(_coarse(points[::stride], params.skin_voxel_mm), params.skin_knot_mm)
+    coarse = _coarse(points[:: max(1, len(points) // 500_000)], params.skin_voxel_mm)
+    skin = fit_skin(coarse, params.skin_knot_mm)
+    # points per mm² of panel: the coarse cloud holds ~one centroid per skin_voxel_mm square
+    density = len(points) / (len(coarse) * params.skin_voxel_mm**2)
     q = skin.local(points)
     foot_hi = min(1.5, max(0.5, params.min_wall_mm - 0.3))
     uv, chain, s_mm, _ = _stations(q, params, foot_hi)
     if len(uv) == 0:
         ctx.warn("corner: no skin–stringer corner found in the scan")
         return []
-    # pass 1 only places and joins the chains: half the points are plenty
-    half = len(points) > 1_000_000
-    sub = np.arange(0, len(points), 2 if half else 1)
+    # pass 1 only places and joins the chains: a thinned cloud is plenty
+    stride = max(1, int(density / PASS1_POINTS_PER_MM2 + 0.01))
+    sub = np.arange(0, len(points), stride)
     loc = locate(
         points[sub],
         q[sub],
@@ -295,7 +336,7 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
         chain,
         params,
         foot_hi,
-        min_counts=(8, 2) if half else (15, 3),
+        fraction=1.0 / stride,
     )
     valid = _reject_jumps(loc.corner, loc.valid, chain)
     roots = _restation.join(loc.corner, valid, chain)
@@ -305,20 +346,22 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
         valid,
         chain,
         roots,
-        (2 if half else 1) * loc.counts[:, 1],
+        stride * loc.counts[:, 1],
         params.step_mm,
         EXTEND_MM,
     )
     if len(uv) == 0:
         ctx.warn("corner: no skin–stringer corner found in the scan")
         return []
-    loc = locate(points, q, skin, uv, chain, params, foot_hi, _wall_windows(count, chain, params))
-    # corners sit at their slab's mean along-position: re-sort them along each chain
-    perm = np.lexsort((s_mm + loc.along, chain))
-    loc, chain = loc.take(perm), chain[perm]
+    wall_win = _wall_windows(count, chain, params)
+    loc = locate(points, q, skin, uv, chain, params, foot_hi, wall_win)
+    loc, chain, s_mm, wall_win = _sorted(loc, chain, s_mm, wall_win)
+    loc, chain, s_mm, wall_win = _extend_ends(
+        points, q, skin, loc, chain, s_mm, wall_win, params, foot_hi
+    )
     valid = _reject_jumps(loc.corner, loc.valid, chain)
     valid = _drop_crowded(loc.corner, valid, chain, 0.3 * params.step_mm)
-    valid = _prefer_fitted(valid, loc.from_edge, s_mm[perm], chain, EDGE_ONLY_BEYOND_MM)
+    valid = _prefer_fitted(valid, loc.from_edge, s_mm, chain, EDGE_ONLY_BEYOND_MM)
     parts, geoms, names = _seam_parts(
         loc.corner, valid, chain, loc.height, loc.across, skin, params
     )

@@ -4,7 +4,7 @@ cloud given in another frame give the exact point-to-capsule distances."""
 from __future__ import annotations
 
 import numpy as np
-from gluekit_plugins.checks._clearance import Clearance, GunShape
+from gluekit_plugins.checks._clearance import Clearance, GunShape, _thin
 
 from gluekit.api import make_transform, rotation_about
 
@@ -71,3 +71,24 @@ def test_cloud_in_another_frame_is_cropped_and_mapped() -> None:
     got = clr(poses_r)
     clear = want > -5.0
     np.testing.assert_allclose(got[clear], want[clear], atol=1e-6)
+
+
+def test_thinned_cloud_keeps_one_point_per_cube_within_the_cube_size() -> None:
+    # a 0.25 mm grid thinned to 2 mm cubes (in the cloud's frame): one point per cube,
+    # and the clearance moves by no more than a cube's diagonal
+    pts, poses = corner_scene(np.random.default_rng(5))
+    fine = np.concatenate([pts + off for off in np.linspace(0.0, 0.75, 4)[:, None] * [1, 1, 0]])
+    robot_from_cloud = make_transform(rotation_about([1.0, 2.0, 0.5], 0.4), [200.0, 0.0, 0.0])
+    poses_r = robot_from_cloud @ poses
+    box = np.stack([poses_r[:, :3, 3].min(axis=0), poses_r[:, :3, 3].max(axis=0)])
+    gun = GunShape(segments=GUN.segments, cap_mm=GUN.cap_mm, voxel_mm=2.0)
+    kept = _thin(fine, 2.0)
+    cubes = np.floor((kept - fine.min(axis=0)) / 2.0)
+    assert len(np.unique(cubes, axis=0)) == len(cubes)
+    assert len(np.unique(np.floor((fine - fine.min(axis=0)) / 2.0), axis=0)) == len(kept)
+    clr = Clearance(fine, gun, box, robot_from_cloud)
+    assert len(clr.points) < len(fine) / 10
+    fine_r = fine @ robot_from_cloud[:3, :3].T + robot_from_cloud[:3, 3]
+    want = brute(fine_r, poses_r[:30], gun)
+    clear = want > -5.0
+    assert np.abs(clr(poses_r[:30])[clear] - want[clear]).max() <= 2.0 * np.sqrt(3.0)

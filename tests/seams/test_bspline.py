@@ -90,3 +90,24 @@ def test_plugin_fills_stats_and_carries_labels():
     sn, wn = c.normals_at(np.linspace(0, 1, 20))
     np.testing.assert_allclose(sn, np.tile([0, 0, 1.0], (20, 1)), atol=1e-9)
     np.testing.assert_allclose(wn, np.tile([0, -1.0, 0], (20, 1)), atol=1e-9)
+
+
+def test_no_swing_across_gaps_between_a_dense_stretch_and_lone_points():
+    # one seam part as the corner extractor left it (edge-located, ~0.04 mm noise; mm,
+    # along its line): one point 23 mm before a dense 18 mm run, two 18 mm after it.
+    # Its B-spline once swung 7 mm off the line across the gaps.
+    pts = np.array(
+        [
+            [-33.396, 0.038, 0.001], [-10.031, 0.064, 0.024], [-9.498, -0.011, -0.08],
+            [-8.964, 0.004, -0.055], [-8.538, 0.072, 0.051], [-7.364, 0.035, 0.009],
+            [-5.231, 0.023, 0.015], [-3.513, 0.002, 0.004], [-2.328, -0.011, -0.003],
+            [-1.142, -0.029, -0.017], [-0.565, -0.021, 0.0], [1.702, -0.039, -0.002],
+            [3.683, -0.035, 0.025], [6.502, -0.052, 0.029], [7.391, -0.08, -0.002],
+            [7.746, -0.075, 0.01], [8.315, -0.069, 0.024], [26.615, 0.108, 0.003],
+            [28.615, 0.076, -0.036],
+        ]
+    )  # fmt: skip
+    up, side = np.tile([0.0, 0.0, 1.0], (len(pts), 1)), np.tile([0.0, -1.0, 0.0], (len(pts), 1))
+    seam = SeamPoints("s", "step", pts, up, side, ordered=True)
+    s = plugin.run(seam, plugin.params(), RunContext()).sample(0.5)[2]
+    assert np.abs(s[:, 1:]).max() < 0.15

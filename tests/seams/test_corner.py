@@ -194,11 +194,11 @@ def test_skin_found_under_wide_tall_stringers():
     assert len(found) >= 6
 
 
-def _single(profile: str, scanner: dict, seed: int, **stringer):
+def _single(profile: str, scanner: dict, seed: int, length_mm: float = 120.0, **stringer):
     from gluekit_plugins.sim import PanelSpec, ScannerSpec, StringerSpec, simulate_panel
 
     spec = PanelSpec(
-        skin={"shape": "flat", "length_mm": 120.0, "margin_mm": 120.0},
+        skin={"shape": "flat", "length_mm": length_mm, "margin_mm": 120.0},
         stringers=(StringerSpec(profile=profile, **stringer),),
         scanner=ScannerSpec(stripe_width_mm=180.0, **scanner),
         seed=seed,
@@ -252,3 +252,49 @@ def test_edge_stations_only_far_from_fitted_ones():
     kept = _prefer_fitted(valid, from_edge, s_mm, np.zeros(6, np.int64), 5.0)
     # one fitted station is enough to decide (this once raised IndexError)
     assert kept.tolist() == [True, False, False, True, True, True]
+
+
+def test_seam_followed_past_where_the_first_pass_lost_it(monkeypatch):
+    # pass 1 (here made to) see only the last 150 mm of a 420 mm seam: pass 2's
+    # stations reach 100 mm beyond that, and the seam is followed on from there
+    import dataclasses
+
+    from gluekit_plugins.extractors import corner as corner_module
+
+    scan = _single("l", {"tilts_deg": (-30.0, 30.0)}, seed=6, length_mm=420.0)
+    starts = [np.array(t["points"])[0] for t in scan.truth["seams"]]
+    real, calls = corner_module.locate, []
+
+    def first_pass_blind(*args, **kwargs):
+        loc = real(*args, **kwargs)
+        calls.append(len(loc.valid))
+        if len(calls) == 1:
+            d = np.min([np.linalg.norm(loc.corner - p, axis=1) for p in starts], axis=0)
+            loc = dataclasses.replace(loc, valid=loc.valid & (d > 270.0))
+        return loc
+
+    monkeypatch.setattr(corner_module, "locate", first_pass_blind)
+    found = corner.run(Cloud(scan.points), corner.params(), RunContext())
+    assert len(calls) >= 3  # pass 1, pass 2, and at least one extension
+    truth = [np.array(t["points"]) for t in scan.truth["seams"]]
+    samples = [bspline.run(s, bspline.params(), RunContext()).sample(0.5)[2] for s in found]
+    for t in truth:
+        recall = np.mean(np.min([dist_to_polyline(t, s) for s in samples], axis=0) < 0.5)
+        assert recall > 0.98, recall
+
+
+def test_extension_only_where_valid_corners_reach_the_last_station():
+    from gluekit_plugins.extractors._restation import extension
+
+    s = np.arange(60.0)
+    uv = np.c_[s, 0.01 * s]
+    chain = np.zeros(60, np.int64)
+    valid = np.ones(60, bool)
+    new_uv, group, new_s, ref = extension(uv, s, valid, chain, 1.0, 20.0)
+    assert len(ref) == 2 and len(new_s) == 40  # both ends, 20 stations each
+    for g, lo, hi in ((0, -20.0, -1.0), (1, 60.0, 79.0)):
+        sel = group == g
+        assert new_s[sel].min() == lo and new_s[sel].max() == hi
+        np.testing.assert_allclose(new_uv[sel, 1], 0.01 * new_uv[sel, 0], atol=1e-9)
+    valid[:15] = valid[-15:] = False  # the corners end well inside the stations
+    assert len(extension(uv, s, valid, chain, 1.0, 20.0)[0]) == 0
