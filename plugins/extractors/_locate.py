@@ -95,20 +95,26 @@ def to_station(points: np.ndarray, origin: np.ndarray, frame: np.ndarray, si: np
     return out
 
 
-def slabs(points, q, skin: SkinModel, uv, chain, cfg, step: float, wall_win: np.ndarray):
+def slabs(points, q, skin: SkinModel, uv, chain, cfg, step: float, wall_win, toward=None):
     """Station frames; (a, b, c) station coordinates of every nearby point at its nearest
     station (``abc0, si0``: for wall heights) and of the points the face fits may use,
-    repeated over the stations whose slab they fall in (``abc, si``)."""
+    repeated over the stations whose slab they fall in (``abc, si``). With ``toward``
+    (K, 3) the wall side is known: ``across`` is turned to agree with it and only the
+    skin side is kept wide; without, both sides are (``wall_side`` decides later)."""
     origin, normal = skin.surface_point(uv), skin.normal_at(uv)
     tan, across = _sections.frames(origin, normal, chain)
+    if toward is not None:
+        across *= np.where(np.sum(across * toward, 1) < 0.0, -1.0, 1.0)[:, None]
     near = near_points(q, uv, cfg.reach)
     pi, si0 = _sections.nearest_station(uv, q[near, :2], cfg.reach)
     pi = near[pi]
     frame = np.stack([tan, across, normal], 1)
     abc0 = to_station(points[pi], origin, frame, si0)
     b, c = abc0[:, 1], abc0[:, 2]
-    # the wall side is not known yet: keep both sides wide enough for the skin
-    fit_zone = (np.abs(b) < cfg.skin_width + 2.0) & (c < cfg.wall_fit_height + 1.0)
+    # the skin fit reaches skin_width beyond a corner up to 1.5 mm off the station, the
+    # wall side is cut at 2.5 mm (``fit_sections``)
+    fit_zone = (b > -cfg.skin_width - 2.0) & (c < cfg.wall_fit_height + 1.0)
+    fit_zone &= b < (3.0 if toward is not None else cfg.skin_width + 2.0)
     wall_like = (np.abs(b) < 3.0) & (c > 0.2)
     m = np.where(wall_like, wall_win[si0], cfg.window) / step - 0.5
     pj, sj = _sections.replicate(
@@ -150,15 +156,13 @@ def locate(
     if wall_win is None:
         wall_win = np.full(len(uv), cfg.wall_window)
     origin, normal, tan, across, abc, si, abc0, si0 = slabs(
-        points, q, skin, uv, chain, cfg, params.step_mm, wall_win
+        points, q, skin, uv, chain, cfg, params.step_mm, wall_win, toward
     )
     if toward is None:
         side = wall_side(abc, si, chain, foot_hi)
-    else:
-        side = np.where(np.sum(across * toward, 1) < 0.0, -1.0, 1.0)
-    across = across * side[:, None]
-    abc[:, 1] *= side[si]
-    abc0[:, 1] *= side[si0]
+        across = across * side[:, None]
+        abc[:, 1] *= side[si]
+        abc0[:, 1] *= side[si0]
     column = (abc0[:, 1] > -0.3) & (abc0[:, 1] < 1.5) & (abc0[:, 2] > FOOT_LO_MM)
     height = _sections.grouped_rise(si0[column], abc0[column, 2], 3.0, len(uv))
     alpha, beta, bc, counts, rms, span = _sections.fit_sections(

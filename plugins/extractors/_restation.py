@@ -79,12 +79,14 @@ def restation(
     chain: Idx,
     roots: dict[int, int],
     count: Arr,
+    across: Arr,
     step: float,
     extend: float,
-) -> tuple[Arr, Idx, Arr, Arr]:
-    """New stations (uv (K, 2), chain (K,), s_mm (K,)) and the pass-1 wall-point count
-    interpolated at each (K,), one station set per joined chain."""
-    uv_out, ch_out, s_out, n_out = [], [], [], []
+) -> tuple[Arr, Idx, Arr, Arr, Arr]:
+    """New stations (uv (K, 2), chain (K,), s_mm (K,)), one station set per joined
+    chain, with the pass-1 wall-point count (K,) and wall side (``across`` (K, 3), unit,
+    towards the wall; held at the ends) interpolated at each."""
+    uv_out, ch_out, s_out, n_out, a_out = [], [], [], [], []
     for new_id, r in enumerate(sorted(set(roots.values()))):
         members = [c for c, rc in roots.items() if rc == r]
         sel = valid & np.isin(chain, members)
@@ -102,17 +104,21 @@ def restation(
         s_all = (corner[all_sel] - c0) @ d
         o = np.argsort(s_all)
         n = np.interp(st, s_all[o], count[all_sel][o].astype(float))
+        side = np.stack([np.interp(st, s, across[sel][order][:, j]) for j in range(3)], 1)
+        side /= np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-12)
         uv_out.append(uv)
         ch_out.append(np.full(len(st), new_id))
         s_out.append(st - st[0])
         n_out.append(n)
+        a_out.append(side)
     if not uv_out:
-        return np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+        return np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros((0, 3))
     return (
         np.concatenate(uv_out),
         np.concatenate(ch_out),
         np.concatenate(s_out),
         np.concatenate(n_out),
+        np.concatenate(a_out),
     )
 
 

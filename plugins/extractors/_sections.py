@@ -151,8 +151,8 @@ def _wall_points(
 ) -> Idx:
     """Indices (ascending) of the points in each station's wall band: ``clear`` to
     ``top`` above the corner height ``c0`` and within ``tol`` of the wall fit ``beta``.
-    Only the ``pool`` points (ascending; those at least ``clear`` − 1 mm up: a valid
-    corner lies within 0.5 mm of the station's skin) are tested."""
+    Only the ``pool`` points (ascending; those at least ``clear`` − 0.5 mm up) are
+    tested."""
     a, b, c = abc[pool].T
     s = si[pool]
     dc = c - c0[s]
@@ -203,7 +203,9 @@ def fit_sections(
     alpha = np.zeros((k, 3))
     beta = np.zeros((k, 3))
     tol_s, tol_w = np.full(k, 0.25), np.full(k, 1.5)
-    pool = np.flatnonzero(c >= cfg.clear - 1.0)  # wall candidates (most points are skin)
+    # wall candidates (most points are skin): a valid corner lies within 0.5 mm of the
+    # station's skin (``_locate.locate``), its wall points at least ``clear`` above it
+    pool = np.flatnonzero(c >= cfg.clear - 0.5)
     xs = np.column_stack([np.ones_like(sa), sa, sb])
     xw = np.column_stack([np.ones_like(a), a, c])
     prior = np.zeros((k, 3))

@@ -340,13 +340,14 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
     )
     valid = _reject_jumps(loc.corner, loc.valid, chain)
     roots = _restation.join(loc.corner, valid, chain)
-    uv, chain, s_mm, count = _restation.restation(
+    uv, chain, s_mm, count, toward = _restation.restation(
         skin.local(loc.corner)[:, :2],
         loc.corner,
         valid,
         chain,
         roots,
         stride * loc.counts[:, 1],
+        loc.across,
         params.step_mm,
         EXTEND_MM,
     )
@@ -354,7 +355,7 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
         ctx.warn("corner: no skin–stringer corner found in the scan")
         return []
     wall_win = _wall_windows(count, chain, params)
-    loc = locate(points, q, skin, uv, chain, params, foot_hi, wall_win)
+    loc = locate(points, q, skin, uv, chain, params, foot_hi, wall_win, toward=toward)
     loc, chain, s_mm, wall_win = _sorted(loc, chain, s_mm, wall_win)
     loc, chain, s_mm, wall_win = _extend_ends(
         points, q, skin, loc, chain, s_mm, wall_win, params, foot_hi
