@@ -210,14 +210,35 @@ def fit_sections(
     xw = np.column_stack([np.ones_like(a), a, c])
     prior = np.zeros((k, 3))
     ridge = np.zeros((k, 3))
+    ns, nw, rs, rw = np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k)
+    # From the second iteration on (the wall prior is fixed after the first), a station
+    # whose point selection comes out as last time keeps its fits, and so would select
+    # the same points ever after: it is done. Later iterations visit the others only
+    # (the same result as iterating every station, in less time).
+    skin_sel, wall_sel = np.zeros(len(ssi), bool), np.zeros(len(a), bool)
+    cand_s, cand_w = np.arange(len(ssi)), pool
     for it in range(4):
-        cs = alpha[ssi, 0] + alpha[ssi, 1] * sa + alpha[ssi, 2] * sb
-        db = sb - b0[ssi]
-        skin = (db <= -cfg.clear) & (db >= -cfg.skin_width)
-        skin &= np.abs(sc - cs) <= tol_s[ssi]
-        wall = _wall_points(abc, si, beta, c0, top, tol_w, cfg.clear, pool)
-        alpha, ns, rs, _ = grouped_lsq(ssi[skin], xs[skin], sc[skin], None, k)
-        beta, nw, rw, spread = grouped_lsq(si[wall], xw[wall], b[wall], None, k, ridge, prior)
+        g = ssi[cand_s]
+        cs = alpha[g, 0] + alpha[g, 1] * sa[cand_s] + alpha[g, 2] * sb[cand_s]
+        db = sb[cand_s] - b0[g]
+        new_s = (db <= -cfg.clear) & (db >= -cfg.skin_width)
+        new_s &= np.abs(sc[cand_s] - cs) <= tol_s[g]
+        new_w = np.zeros(len(cand_w), bool)
+        band = _wall_points(abc, si, beta, c0, top, tol_w, cfg.clear, cand_w)
+        new_w[np.searchsorted(cand_w, band)] = True
+        upd = np.zeros(k, bool)
+        if it <= 1:  # the wall fits' prior is set after the first
+            upd[:] = True
+        else:
+            upd[g[new_s != skin_sel[cand_s]]] = True
+            upd[si[cand_w[new_w != wall_sel[cand_w]]]] = True
+        skin_sel[cand_s], wall_sel[cand_w] = new_s, new_w
+        if not upd.any():
+            break
+        sk = np.flatnonzero(skin_sel & upd[ssi])
+        wl = np.flatnonzero(wall_sel & upd[si])
+        fit_a, fit_ns, fit_rs, _ = grouped_lsq(ssi[sk], xs[sk], sc[sk], None, k)
+        fit_b, fit_nw, fit_rw, spread = grouped_lsq(si[wl], xw[wl], b[wl], None, k, ridge, prior)
         if it == 0:
             # A wall seen in one or two scan rows cannot give its own tilt: borrow
             # the chain's typical tilt (the median over its stations whose wall band
@@ -225,31 +246,25 @@ def fit_sections(
             # band is too short for that (the few that pass hold fillet or noise), so
             # a chain with fewer than 10 takes the face perpendicular to the skin, as
             # a flange's edge is (``edge_bracket`` assumes the same).
-            good = (spread[:, 2] >= 0.3) & (nw >= 8)
+            good = (spread[:, 2] >= 0.3) & (fit_nw >= 8)
             n_good = np.bincount(chain[good], minlength=chain.max(initial=0) + 1)[chain]
-            prior[:, 2] = np.where(n_good >= 10, chain_median(beta[:, 2], good, chain), 0.0)
+            prior[:, 2] = np.where(n_good >= 10, chain_median(fit_b[:, 2], good, chain), 0.0)
             ridge[:, 1] = 5.0 * wall_win**2 / 3.0 * 0.1
             ridge[:, 2] = 5.0 * 0.3**2
-        a0 = np.bincount(si[wall], a[wall], k) / np.maximum(nw, 1.0)
+        alpha[upd], ns[upd], rs[upd] = fit_a[upd], fit_ns[upd], fit_rs[upd]
+        beta[upd], nw[upd], rw[upd] = fit_b[upd], fit_nw[upd], fit_rw[upd]
+        a0[upd] = (np.bincount(si[wl], a[wl], k) / np.maximum(nw, 1.0))[upd]
         det = 1.0 - beta[:, 2] * alpha[:, 2]
         b0 = (beta[:, 0] + beta[:, 1] * a0 + beta[:, 2] * (alpha[:, 0] + alpha[:, 1] * a0)) / det
         c0 = alpha[:, 0] + alpha[:, 1] * a0 + alpha[:, 2] * b0
         # robust scales (clipped RMS): one stray point among a sparse wall's few
         # cannot hold the tolerance open for itself
-        tol_s = np.clip(
-            3.5
-            * _robust_sigma(
-                ssi[skin], sc[skin] - _plane(alpha, ssi[skin], sa[skin], sb[skin]), rs, ns
-            ),
-            0.06,
-            0.25,
-        )
-        tol_w = np.clip(
-            3.5
-            * _robust_sigma(si[wall], b[wall] - _plane(beta, si[wall], a[wall], c[wall]), rw, nw),
-            0.08,
-            1.5,
-        )
+        sig_s = _robust_sigma(ssi[sk], sc[sk] - _plane(alpha, ssi[sk], sa[sk], sb[sk]), rs, ns)
+        sig_w = _robust_sigma(si[wl], b[wl] - _plane(beta, si[wl], a[wl], c[wl]), rw, nw)
+        tol_s[upd] = np.clip(3.5 * sig_s, 0.06, 0.25)[upd]
+        tol_w[upd] = np.clip(3.5 * sig_w, 0.08, 1.5)[upd]
+        cand_s, cand_w = np.flatnonzero(upd[ssi]), pool[upd[si[pool]]]
+    wall = np.flatnonzero(wall_sel)
     a_lo, a_hi = np.full(k, np.inf), np.full(k, -np.inf)
     np.minimum.at(a_lo, si[wall], a[wall])
     np.maximum.at(a_hi, si[wall], a[wall])
