@@ -19,11 +19,12 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-from gluekit_plugins.extractors import _locate, corner
-from gluekit_plugins.extractors._skin import fit_skin
+import yaml
+from gluekit_plugins.extractors import corner
 from gluekit_plugins.sim import PanelSpec, simulate_panel
 from gluekit_plugins.sim.writers import write_ply
 
@@ -81,27 +82,62 @@ def timed_run(scan: Path, recipe: Path, out: Path, timeout: float) -> dict:
     }
 
 
-def extractor_phases(points: np.ndarray) -> list[tuple[str, float]]:
-    """Wall time of the corner extractor's phases, in-process (after the recipe's filters)."""
-    params = corner.CornerParams()
-    out = []
-    t0 = time.perf_counter()
-    skin = fit_skin(corner._coarse(points, params.skin_voxel_mm), params.skin_knot_mm)
-    out.append(("skin model (voxel 2 mm + lower envelope)", time.perf_counter() - t0))
-    t0 = time.perf_counter()
-    q = skin.local(points)
-    out.append(("panel coordinates of all points", time.perf_counter() - t0))
-    t0 = time.perf_counter()
-    uv, chain, s_mm, _ = corner._stations(q, params, 1.2)
-    out.append(("foot raster, fragments, chains", time.perf_counter() - t0))
-    t0 = time.perf_counter()
-    loc = _locate.locate(points, q, skin, uv, chain, params, 1.2)
-    out.append(("cross-section fits (one pass of two)", time.perf_counter() - t0))
-    del loc, s_mm
-    t0 = time.perf_counter()
-    corner.run(Cloud(points), params, RunContext())
-    out.append(("corner extractor, whole", time.perf_counter() - t0))
+def extractor_phases(points: np.ndarray, params: dict) -> list[tuple[str, float]]:
+    """Wall time of the corner extractor's phases, in-process, on the recipe's filtered
+    cloud: its own steps timed as ``corner.run`` calls them (wrapped, not re-created)."""
+    spent: dict[str, float] = defaultdict(float)
+    fit_calls = ["pass 1 fits (thinned cloud)", "pass 2 fits (all points)"]
+
+    def timed(name, fn):
+        def wrapper(*args, **kwargs):
+            label = name
+            if name == "fits":  # corner.run fits pass 1, pass 2, then any extensions
+                label = fit_calls.pop(0) if fit_calls else "seams followed past their stations"
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[label] += time.perf_counter() - t0
+
+        return wrapper
+
+    patched = {
+        "_coarse": "skin cloud (2 mm voxel centroids)",
+        "fit_skin": "skin model (RANSAC quadratic + spline)",
+        "_stations": "foot raster, fragments, chains",
+        "locate": "fits",
+    }
+    originals = {name: getattr(corner, name) for name in patched}
+    for name, label in patched.items():
+        setattr(corner, name, timed(label, originals[name]))
+    try:
+        t0 = time.perf_counter()
+        corner.run(Cloud(points), corner.CornerParams(**params), RunContext())
+        whole = time.perf_counter() - t0
+    finally:
+        for name, fn in originals.items():
+            setattr(corner, name, fn)
+    out = list(spent.items())
+    out.append(("the rest (panel coordinates, joins, labels)", whole - sum(spent.values())))
+    out.append(("corner extractor, whole", whole))
     return out
+
+
+def recipe_filtered(scan: Path, recipe: Path) -> tuple[np.ndarray, dict]:
+    """The scan through the recipe's filters, and its extractor parameters."""
+    from gluekit.registry import get_registry
+
+    get = get_registry().get
+    spec = yaml.safe_load(recipe.read_text())
+    ctx = RunContext()
+    ply = get("loader", "ply")
+    cloud = ply.run(scan, ply.params(), ctx)
+    for f in spec["filters"]:
+        args = {k: v for k, v in f.items() if k != "plugin"}
+        plugin = get("filter", f["plugin"])
+        cloud = plugin.run(cloud, plugin.params(**args), ctx)
+    extract = {k: v for k, v in spec["extract"].items() if k != "plugin"}
+    return np.asarray(cloud.points), extract
 
 
 def main() -> None:
@@ -125,16 +161,9 @@ def main() -> None:
             print(f"{stage:40s} {sec:9.2f}")
         print(f"{'process wall time (incl. start-up)':40s} {ours['wall_s']:9.2f}")
         print(f"{'peak memory (MB)':40s} {ours['peak_mb']:9.0f}")
-        from gluekit_plugins.filters.radius_outlier import plugin as ro
-        from gluekit_plugins.filters.voxel_grid import plugin as vg
-        from gluekit_plugins.loaders.ply import plugin as ply
-
-        ctx = RunContext()
-        cloud = vg.run(
-            ro.run(ply.run(scan, ply.params(), ctx), ro.params(), ctx), vg.params(size_mm=0.2), ctx
-        )
-        print(f"\ncorner extractor phases on the filtered cloud ({len(cloud):,} points)")
-        for name, sec in extractor_phases(np.asarray(cloud.points)):
+        points, extract = recipe_filtered(scan, REPO / "recipes" / "stringer-panel.yaml")
+        print(f"\ncorner extractor phases on the recipe's filtered cloud ({len(points):,} points)")
+        for name, sec in extractor_phases(points, extract):
             print(f"{name:40s} {sec:9.2f}")
         if not args.no_paper:
             paper = timed_run(

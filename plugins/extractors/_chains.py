@@ -60,15 +60,20 @@ def foot_raster(
     if not sel.any():
         return none, none, np.zeros(2)
     base = uv[sel].min(0) - 2.0 * cell
-    ij = np.floor((uv - base) / cell).astype(np.int64)
+    shape = np.floor((uv[sel].max(0) - base) / cell).astype(np.int64) + 2
+    # one flat cell index per point (points outside ``sel`` get a cell of their own)
+    flat = np.floor((uv[:, 0] - base[0]) / cell).astype(np.int64) * shape[1]
+    flat += np.floor((uv[:, 1] - base[1]) / cell).astype(np.int64)
+    n = int(shape[0] * shape[1])
+    flat[~sel] = n
     foot = (r >= lo) & (r <= hi)
-    cells, counts = np.unique(ij[foot], axis=0, return_counts=True)
-    cells = cells[counts >= min_count].reshape(-1, 2)
-    edges = step_edge_cells(ij[sel], r[sel], lo, hi)
+    counts = np.bincount(flat[foot], minlength=n + 1)[:n]
+    occupied = np.flatnonzero(counts >= min_count)
+    cells = np.c_[occupied // shape[1], occupied % shape[1]]
+    edges = step_edge_cells(flat, r, shape, lo, hi)
     if len(edges) and len(cells):
         # where a foot line exists the face was seen; a second, offset line beside it
         # (e.g. a shadow's edge) would only disturb it
-        shape = np.maximum(cells.max(0), edges.max(0)) + 5
         near_foot = np.zeros(shape, bool)
         near_foot[cells[:, 0], cells[:, 1]] = True
         near_foot = ndimage.binary_dilation(near_foot, structure=np.ones((7, 7)))
@@ -90,24 +95,25 @@ def along_seams(edge_frags: list[Fragment], foot_frags: list[Fragment], tol_deg:
 
 
 def step_edge_cells(
-    ij: Idx, r: Arr, skin_hi: float, top_lo: float, step_hi: float = STEP_MAX_MM
+    flat: Idx, r: Arr, shape: Idx, skin_hi: float, top_lo: float, step_hi: float = STEP_MAX_MM
 ) -> Idx:
     """Skin cells (a point below ``skin_hi`` mm over the skin) next to a raised cell (two
     or more points ``top_lo``–``step_hi`` mm up, none lower): where a step's face was
     not seen — too steep for the passes' view, or shadowed — the skin still ends at the
     flange it carries. Internal corners stand on a flange, not on the skin, and a top
-    flange overhanging the skin is higher than ``step_hi``: neither qualifies."""
-    shape = ij.max(0) + 2
-    flat = ij[:, 0] * shape[1] + ij[:, 1]
+    flange overhanging the skin is higher than ``step_hi``: neither qualifies.
+
+    flat : (N,) each point's cell, row-major in ``shape`` (the value shape[0] * shape[1]
+    for points to ignore); returns the edge cells as (P, 2) indices."""
     n = int(shape[0] * shape[1])
-    skin = np.zeros(n, bool)
+    skin = np.zeros(n + 1, bool)
     skin[flat[r < skin_hi]] = True
-    below = np.zeros(n, bool)
+    below = np.zeros(n + 1, bool)
     below[flat[r < top_lo]] = True
     up = (r >= top_lo) & (r <= step_hi)
-    raised = (np.bincount(flat[up], minlength=n) >= 2) & ~below
-    raised = ndimage.binary_dilation(raised.reshape(shape), structure=np.ones((3, 3)))
-    edge = np.flatnonzero(skin & raised.ravel())
+    raised = (np.bincount(flat[up], minlength=n + 1) >= 2) & ~below
+    raised = ndimage.binary_dilation(raised[:n].reshape(shape), structure=np.ones((3, 3)))
+    edge = np.flatnonzero(skin[:n] & raised.ravel())
     return np.c_[edge // shape[1], edge % shape[1]]
 
 
