@@ -59,26 +59,50 @@ class Located:
         )
 
 
-def near_points(q: np.ndarray, uv: np.ndarray, reach: float) -> np.ndarray:
+@dataclass(frozen=True)
+class PointGrid:
+    """Each point's cell on one (u, v) raster of ``cell`` mm, for all of a run's fits
+    (built once). flat : (N,) row-major cell index in ``shape``, or shape[0] * shape[1]
+    for points off the raster's height band (c outside −1…100 mm)."""
+
+    base: np.ndarray
+    shape: np.ndarray
+    cell: float
+    flat: np.ndarray
+
+    @classmethod
+    def of(cls, q: np.ndarray, cell: float = 2.0) -> PointGrid:
+        """The grid of points in panel coordinates q (N, 3) mm."""
+        if len(q) == 0:
+            return cls(np.zeros(2), np.ones(2, np.int64), cell, np.zeros(0, np.int64))
+        base = q[:, :2].min(0) - cell
+        shape = np.floor((q[:, :2].max(0) - base) / cell).astype(np.int64) + 2
+        flat = np.floor((q[:, 0] - base[0]) / cell).astype(np.int64) * shape[1]
+        flat += np.floor((q[:, 1] - base[1]) / cell).astype(np.int64)
+        flat[(q[:, 2] <= -1.0) | (q[:, 2] >= 100.0)] = shape[0] * shape[1]
+        return cls(base, shape, cell, flat)
+
+    def take(self, idx: np.ndarray) -> PointGrid:
+        """The grid of the points ``idx``."""
+        return PointGrid(self.base, self.shape, self.cell, self.flat[idx])
+
+
+def near_points(grid: PointGrid, uv: np.ndarray, reach: float) -> np.ndarray:
     """Indices of points whose (u, v) may lie within ``reach`` of a station: a superset,
-    from a 2 mm raster marked around the stations with a disc (cells that hold a point
-    within ``reach`` of a station in the centre cell)."""
-    cell = 2.0
-    base = uv.min(0) - reach - cell
-    size = np.ceil((uv.max(0) + reach + cell - base) / cell).astype(np.int64) + 1
-    grid = np.zeros(size, dtype=bool)
-    ij = np.floor((uv - base) / cell).astype(np.int64)
+    the points in raster cells marked around the stations with a disc (cells that hold
+    a point within ``reach`` of a station in the centre cell)."""
+    cell, (ni, nj) = grid.cell, grid.shape
+    mark = np.zeros(ni * nj + 1, dtype=bool)  # the last entry: points off the band
+    ij = np.floor((uv - grid.base) / cell).astype(np.int64)
     r = int(np.ceil(reach / cell))
     for di in range(-r, r + 1):
         for dj in range(-r, r + 1):
             gap = cell * np.maximum(np.abs([di, dj]) - 1, 0)
             if gap @ gap <= reach**2:
-                grid[ij[:, 0] + di, ij[:, 1] + dj] = True
-    pij = np.floor((q[:, :2] - base) / cell).astype(np.int64)
-    inside = np.all((pij >= 0) & (pij < size), axis=1)
-    inside &= (q[:, 2] > -1.0) & (q[:, 2] < 100.0)
-    idx = np.flatnonzero(inside)
-    return idx[grid[pij[idx, 0], pij[idx, 1]]]
+                i, j = ij[:, 0] + di, ij[:, 1] + dj
+                on = (i >= 0) & (i < ni) & (j >= 0) & (j < nj)
+                mark[i[on] * nj + j[on]] = True
+    return np.flatnonzero(mark[grid.flat])
 
 
 def to_station(points: np.ndarray, origin: np.ndarray, frame: np.ndarray, si: np.ndarray):
@@ -95,7 +119,9 @@ def to_station(points: np.ndarray, origin: np.ndarray, frame: np.ndarray, si: np
     return out
 
 
-def slabs(points, q, skin: SkinModel, uv, chain, cfg, step: float, wall_win, toward=None):
+def slabs(
+    points, grid: PointGrid, q, skin: SkinModel, uv, chain, cfg, step: float, wall_win, toward
+):
     """Station frames; (a, b, c) station coordinates of every nearby point at its nearest
     station (``abc0, si0``: for wall heights) and of the points the face fits may use,
     repeated over the stations whose slab they fall in (``abc, si``). With ``toward``
@@ -105,7 +131,7 @@ def slabs(points, q, skin: SkinModel, uv, chain, cfg, step: float, wall_win, tow
     tan, across = _sections.frames(origin, normal, chain)
     if toward is not None:
         across *= np.where(np.sum(across * toward, 1) < 0.0, -1.0, 1.0)[:, None]
-    near = near_points(q, uv, cfg.reach)
+    near = near_points(grid, uv, cfg.reach)
     pi, si0 = _sections.nearest_station(uv, q[near, :2], cfg.reach)
     pi = near[pi]
     frame = np.stack([tan, across, normal], 1)
@@ -139,12 +165,14 @@ def locate(
     wall_win=None,
     fraction: float = 1.0,
     toward: np.ndarray | None = None,
+    grid: PointGrid | None = None,
 ) -> Located:
     """Fit every station's cross-section; see ``_sections``. ``wall_win`` : (K,) wall
     slab half-lengths (default ``wall_window_mm``); ``fraction``: the share of the
     cloud's points given (pass 1 thins dense scans), which scales the points a valid
     station needs (``MIN_COUNTS``); ``toward`` : (K, 3) directions (scan frame) the wall side
-    must agree with (default: voted from the points, per chain)."""
+    must agree with (default: voted from the points, per chain); ``grid``: the points'
+    ``PointGrid`` (default: made from q)."""
     cfg = _sections.SectionConfig(
         window=params.window_mm,
         wall_window=max(params.wall_window_mm, params.window_mm),
@@ -155,8 +183,10 @@ def locate(
     )
     if wall_win is None:
         wall_win = np.full(len(uv), cfg.wall_window)
+    if grid is None:
+        grid = PointGrid.of(q)
     origin, normal, tan, across, abc, si, abc0, si0 = slabs(
-        points, q, skin, uv, chain, cfg, params.step_mm, wall_win, toward
+        points, grid, q, skin, uv, chain, cfg, params.step_mm, wall_win, toward
     )
     if toward is None:
         side = wall_side(abc, si, chain, foot_hi)

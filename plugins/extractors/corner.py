@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 from gluekit_plugins.extractors import _assemble, _chains, _labels, _restation
-from gluekit_plugins.extractors._locate import FOOT_LO_MM, Located, locate
+from gluekit_plugins.extractors._locate import FOOT_LO_MM, Located, PointGrid, locate
 from gluekit_plugins.extractors._skin import SkinModel, fit_skin
 from pydantic import Field
 
@@ -235,7 +235,10 @@ def _sorted(loc: Located, chain, s_mm, wall_win):
     return loc.take(perm), chain[perm], s_mm[perm], wall_win[perm]
 
 
-def _extend_ends(points, q, skin: SkinModel, loc: Located, chain, s_mm, wall_win, params, foot_hi):
+def _extend_ends(
+    points, q, grid: PointGrid, skin: SkinModel, loc: Located, chain, s_mm, wall_win, params,
+    foot_hi,
+):
     """Follow seams past the ends of their stations: where pass 2 found valid corners
     out to a chain's last station (pass 1 saw the seam end more than ``EXTEND_MM``
     short of where it is), lay stations another ``EXTEND_MM`` on along the corners' line
@@ -251,7 +254,7 @@ def _extend_ends(points, q, skin: SkinModel, loc: Located, chain, s_mm, wall_win
             [np.median(wall_win[chain == chain[r]]) for r in ref]  # the chain's typical slab
         )[grp]
         more = locate(
-            points, q, skin, uv, grp, params, foot_hi, win, toward=loc.across[ref][grp]
+            points, q, skin, uv, grp, params, foot_hi, win, toward=loc.across[ref][grp], grid=grid
         )
         loc = loc.extended(more)
         chain = np.r_[chain, chain[ref][grp]]
@@ -328,6 +331,7 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
     # pass 1 only places and joins the chains: a thinned cloud is plenty
     stride = max(1, int(density / PASS1_POINTS_PER_MM2 + 0.01))
     sub = np.arange(0, len(points), stride)
+    grid = PointGrid.of(q)
     loc = locate(
         points[sub],
         q[sub],
@@ -337,6 +341,7 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
         params,
         foot_hi,
         fraction=1.0 / stride,
+        grid=grid.take(sub),
     )
     valid = _reject_jumps(loc.corner, loc.valid, chain)
     roots = _restation.join(loc.corner, valid, chain)
@@ -355,10 +360,10 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
         ctx.warn("corner: no skin–stringer corner found in the scan")
         return []
     wall_win = _wall_windows(count, chain, params)
-    loc = locate(points, q, skin, uv, chain, params, foot_hi, wall_win, toward=toward)
+    loc = locate(points, q, skin, uv, chain, params, foot_hi, wall_win, toward=toward, grid=grid)
     loc, chain, s_mm, wall_win = _sorted(loc, chain, s_mm, wall_win)
     loc, chain, s_mm, wall_win = _extend_ends(
-        points, q, skin, loc, chain, s_mm, wall_win, params, foot_hi
+        points, q, grid, skin, loc, chain, s_mm, wall_win, params, foot_hi
     )
     valid = _reject_jumps(loc.corner, loc.valid, chain)
     valid = _drop_crowded(loc.corner, valid, chain, 0.3 * params.step_mm)
