@@ -35,9 +35,12 @@ SKIN_BAND_MM = 1.0
 
 # (cell size mm, low quantile, window below, window above, ALS weight above, trim above
 # mm); the first pass trusts only cells the start counted as skin: a flange top 2 mm
-# up where no skin is seen beside it must not lift the surface
+# up where no skin is seen beside it must not lift the surface. Its layer reaches no
+# higher than that band either: a 20 mm cell holding skin and a foot flange beside it
+# (skin strips between wide hats are hardly wider) would average them into a false
+# skin up to a flange thickness high, which the fit climbs from cell to cell
 _PASSES = (
-    (20.0, 0.10, -1.0, 3.0, 0.10, SKIN_BAND_MM),
+    (20.0, 0.10, -1.0, SKIN_BAND_MM, 0.10, SKIN_BAND_MM),
     (10.0, 0.10, -0.4, 0.6, 0.05, 0.8),
     (5.0, 0.10, -0.15, 0.3, 0.05, 0.4),
 )

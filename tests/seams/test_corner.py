@@ -183,15 +183,15 @@ def test_skin_found_under_wide_tall_stringers():
 
     scan = simulate_panel(_wide_hats_spec(foot_width_mm=28.0))
     skin = fit_skin(scan.points[::4])
-    for seam in scan.truth["seams"]:  # the true corners lie on the skin model (edges: ±0.3)
+    for seam in scan.truth["seams"]:  # the true corners lie on the skin model
         h = skin.local(np.array(seam["points"]))[:, 2]
-        assert np.abs(np.median(h)) < 0.3, (seam["id"], np.median(h))
+        assert np.abs(np.median(h)) < 0.05, (seam["id"], np.median(h))
     found = corner.run(Cloud(scan.points), corner.params(), RunContext())
-    # the six inner seams; the two outermost sit where the skin model is still ~0.2 mm
-    # low (panel edge, 55 mm of double curvature) and are missed: a known gap
+    # all eight, the outermost too (a skin model climbing onto the feet beside narrow
+    # skin strips once left those 0.2 mm off and missed them)
+    assert len(found) == 8
     for sid, rms, _ in _seam_errors(found, scan):
         assert rms < 0.05, (sid, rms)
-    assert len(found) >= 6
 
 
 def _single(profile: str, scanner: dict, seed: int, length_mm: float = 120.0, **stringer):
