@@ -202,7 +202,7 @@ def locate(
     need = {k: max(lo, int(np.ceil(n * fraction))) for k, (n, lo) in MIN_COUNTS.items()}
     bare = counts[:, 1] < need["wall"]
     mine = bare[si]  # only those stations' points
-    b_edge, edge_ok = _sections.edge_bracket(
+    b_edge, edge_ok, h_edge = _sections.edge_bracket(
         abc[mine], si[mine], alpha, len(uv), cfg, need["skin"], need["top"]
     )
     from_edge = edge_ok & bare
@@ -215,6 +215,7 @@ def locate(
     on_wall = (np.abs(abc0[:, 1] - bw) < 0.6) & (abc0[:, 2] > FOOT_LO_MM)
     along_wall = _sections.grouped_rise(si0[on_wall], abc0[on_wall, 2], 3.0, len(uv))
     height = np.fmax(height, along_wall)
+    height[from_edge] = np.fmax(height, h_edge)[from_edge]
 
     def corner_at(a: np.ndarray) -> np.ndarray:
         b = (beta[:, 0] + beta[:, 1] * a + beta[:, 2] * (alpha[:, 0] + alpha[:, 1] * a)) / (

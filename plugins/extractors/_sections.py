@@ -146,6 +146,22 @@ def chain_median(value: Arr, good: NDArray[np.bool_], chain: Idx) -> Arr:
     return out
 
 
+def _chain_running_median(value: Arr, chain: Idx, half: int) -> Arr:
+    """Per station, the median of the finite ``value``s within ±``half`` stations along
+    its chain (NaN where none)."""
+    out = np.full(len(value), np.nan)
+    for c in np.unique(chain):
+        idx = np.flatnonzero(chain == c)
+        pad = np.pad(value[idx].astype(float), half, constant_values=np.nan)
+        win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
+        ok = np.isfinite(win).any(1)
+        med = np.full(len(idx), np.nan)
+        if ok.any():
+            med[ok] = np.nanmedian(win[ok], axis=1)
+        out[idx] = med
+    return out
+
+
 def _wall_points(
     abc: Arr, si: Idx, beta: Arr, c0: Arr, top: Arr, tol: Arr, clear: float, pool: Idx
 ) -> Idx:
@@ -191,7 +207,18 @@ def fit_sections(
     (slabs at seam ends and gap edges are one-sided).
     """
     k = len(wall_height)
-    top = np.minimum(np.nan_to_num(wall_height, nan=0.0) - cfg.top_clear, cfg.wall_fit_height)
+    # a station's wall band ends below its wall's top: its own height, unless that is
+    # unknown or far above its neighbours' median (then the median). A height lifted
+    # where the column's foot went unseen (a dropped stretch leaves only an overhang,
+    # e.g. a Z's top flange at 28 mm) would open its band onto the step's top face,
+    # whose points fake a steeply leaning wall there (and could set a low step's chain
+    # tilt prior: its true band spans too little to pass for that). Only far above: at
+    # a seam's end the window holds stations past it, and a plain cap would cut the
+    # last walls short.
+    med = _chain_running_median(wall_height, chain, 8)
+    own = np.isfinite(wall_height) & ~(wall_height > 1.5 * med + 0.5)
+    height = np.where(own, wall_height, med)
+    top = np.minimum(np.nan_to_num(height, nan=0.0) - cfg.top_clear, cfg.wall_fit_height)
     pre = (abc[:, 1] >= -cfg.skin_width - 1.5) & (abc[:, 1] <= 2.5) & (abc[:, 2] >= -0.6)
     pre &= abc[:, 2] <= top[si] + 0.6
     abc, si = abc[pre], si[pre]
@@ -287,20 +314,25 @@ def _kth_smallest(g: Idx, v: Arr, k: int, n: int) -> Arr:
 
 def edge_bracket(
     abc: Arr, si: Idx, alpha: Arr, n: int, cfg: SectionConfig, min_skin: int, min_top: int
-) -> tuple[Arr, NDArray[np.bool_]]:
+) -> tuple[Arr, NDArray[np.bool_], Arr]:
     """Where a step's face holds no points (seen too steeply, or shadowed), its foot is
     bracketed by the last skin point and the first raised point across the corner.
 
     Returns the face position b (n,) mm in station coordinates (wall side +b): the top's
     edge (its second-nearest raised point, so one lifted outlier cannot pull it; the
     skin's last points fall short of the face, often in the flange's shadow), the face
-    taken perpendicular to the skin; and whether the bracket holds (``min_skin`` skin
-    and ``min_top`` raised points, the two sides 0.8 mm apart at most)."""
+    taken perpendicular to the skin; whether the bracket holds (``min_skin`` skin and
+    ``min_top`` raised points, the two sides 0.8 mm apart at most); and the step's
+    height (n,) mm, the mean height of the top within 1.5 mm of its edge (the wall-height
+    column cannot measure it: it has no points between the fillet and the top)."""
     a, b, c = abc.T
     r = c - _plane(alpha, si, a, b)  # height above the station's skin plane
     near = np.abs(b) < 3.0
     skin = near & (np.abs(a) <= cfg.window) & (np.abs(r) <= 0.1)
-    b_skin = -_kth_smallest(si[skin], -b[skin], 2, n)  # the third-largest
+    # the low side ends where the skin, or a fillet on it, meets the top: the third
+    # point from there (one or two lifted outliers cannot close a gap)
+    low = near & (np.abs(a) <= cfg.window) & (r >= -0.1) & (r < cfg.foot_hi)
+    b_skin = -_kth_smallest(si[low], -b[low], 2, n)
     top = near & (r >= cfg.foot_hi) & (r <= cfg.wall_fit_height + 2.0)
     top &= b >= b_skin[si] - 0.2
     b_top = _kth_smallest(si[top], b[top], 1, n)
@@ -308,4 +340,6 @@ def edge_bracket(
     n_top = np.bincount(si[top], minlength=n)
     gap = b_top - b_skin
     ok = (n_skin >= min_skin) & (n_top >= min_top) & (gap > -0.2) & (gap < 0.8)
-    return np.where(ok, b_top, 0.0), ok
+    edge = top & (b <= b_top[si] + 1.5)
+    h_top = np.bincount(si[edge], r[edge], n) / np.maximum(np.bincount(si[edge], minlength=n), 1)
+    return np.where(ok, b_top, 0.0), ok, np.where(ok, h_top, np.nan)

@@ -13,6 +13,16 @@ from hypothesis import strategies as st
 from gluekit.api import Cloud, RunContext, apply_transform
 
 
+def voxel_then_outliers(points: np.ndarray) -> Cloud:
+    """The recipes' filters: 0.5 mm voxels, then radius outlier 2 mm / 3."""
+    from gluekit_plugins.filters.radius_outlier import plugin as radius_outlier
+    from gluekit_plugins.filters.voxel_grid import plugin as voxel_grid
+
+    ctx = RunContext()
+    cloud = voxel_grid.run(Cloud(points), voxel_grid.params(size_mm=0.5), ctx)
+    return radius_outlier.run(cloud, radius_outlier.params(radius_mm=2.0, min_neighbors=3), ctx)
+
+
 def _curve_samples(res):
     return [c.sample(0.5)[2] for c in res.curves]
 
@@ -298,3 +308,48 @@ def test_extension_only_where_valid_corners_reach_the_last_station():
         np.testing.assert_allclose(new_uv[sel, 1], 0.01 * new_uv[sel, 0], atol=1e-9)
     valid[:15] = valid[-15:] = False  # the corners end well inside the stations
     assert len(extension(uv, s, valid, chain, 1.0, 20.0)[0]) == 0
+
+
+def test_low_z_step_tilt_prior_not_set_by_an_overhang():
+    # a 1.6 mm Z: where a dropped stretch leaves only the top flange (28 mm up) in a
+    # station's height column, its wall band once opened onto the step's top face; those
+    # few stations' false lean then set the whole chain's tilt prior (RMS 0.13 mm)
+    from gluekit_plugins.sim import PanelSpec, ScannerSpec, StringerSpec, simulate_panel
+
+    spec = PanelSpec(
+        skin={"shape": "flat", "length_mm": 150.0, "margin_mm": 120.0},
+        stringers=(StringerSpec(profile="z", thickness_mm=1.6),),
+        scanner=ScannerSpec(stripe_width_mm=180.0, tilts_deg=(-30.0, 30.0), range_sigma_mm=0.025),
+        seed=1,
+    )
+    scan = simulate_panel(spec)
+    cloud = voxel_then_outliers(scan.points)
+    found = corner.run(cloud, corner.params(min_wall_mm=1.5), RunContext())
+    assert len(found) == 2
+    for sid, rms, worst in _seam_errors(found, scan):
+        assert rms < 0.03 and worst < 0.1, (sid, rms, worst)
+
+
+def test_unseen_face_of_a_filleted_step_located_and_its_height_measured():
+    # a 3.8 mm hat foot edge, face never seen, a 0.8 mm fillet: the height column holds
+    # the fillet and the top 3 mm apart, and the skin ends 0.8 mm before the top; the
+    # step is still found, at its height, located from its edge
+    scan = _single(
+        "hat",
+        {"tilts_deg": (-24.3, 24.3), "line_pitch_mm": 0.64, "point_pitch_mm": 0.37,
+         "range_sigma_mm": 0.059},
+        seed=1,
+        thickness_mm=3.77,
+        web_height_mm=43.9,
+        foot_width_mm=29.3,
+        crown_width_mm=22.2,
+        wall_angle_deg=86.4,
+        fillet_radius_mm=0.81,
+    )  # fmt: skip
+    ctx = RunContext()
+    found = corner.run(Cloud(scan.points), corner.params(), ctx)
+    assert len(found) == 2
+    assert all(abs(s.wall_height_mm - 3.77) < 0.3 for s in found), [s.wall_height_mm for s in found]
+    for sid, rms, worst in _seam_errors(found, scan):
+        assert rms < 0.15 and worst < 0.7, (sid, rms, worst)
+    assert any("located from the step's edge" in m.text for m in ctx.messages)
