@@ -10,6 +10,7 @@ from gluekit_plugins.extractors import _sections
 from gluekit_plugins.extractors._skin import SkinModel
 
 FOOT_LO_MM = 0.2
+END_REACH_MM = 5.0
 # points a valid station needs at full density (and at least, however thinned): skin
 # beside the corner, wall above it, or (no wall points) raised points across the edge
 MIN_COUNTS = {"skin": (15, 4), "wall": (3, 2), "top": (5, 2)}
@@ -225,9 +226,12 @@ def locate(
         return origin + a[:, None] * tan + b[:, None] * across + c[:, None] * normal
 
     corner = corner_at(bc[:, 0])
-    ends = np.stack(
-        [corner_at(np.where(np.isfinite(span[:, j]), span[:, j], 0.0)) for j in (0, 1)], 1
-    )
+    # the corner line out to the slab's first and last wall point, but no farther than
+    # END_REACH_MM from the corner: a wide slab's few wall points leave the line's slope
+    # along the seam loose (0.2 mm off at a sparse end became 0.53 mm 7.7 mm out)
+    a0 = bc[:, :1]
+    reach = np.clip(np.where(np.isfinite(span), span, a0), a0 - END_REACH_MM, a0 + END_REACH_MM)
+    ends = np.stack([corner_at(reach[:, j]) for j in (0, 1)], 1)
     sn = normal - alpha[:, 1:2] * tan - alpha[:, 2:3] * across
     wn = beta[:, 1:2] * tan - across + beta[:, 2:3] * normal
     sn /= np.linalg.norm(sn, axis=1, keepdims=True)

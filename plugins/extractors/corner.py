@@ -265,8 +265,9 @@ def _extend_ends(
 
 def _part_points(loc: Located, part, along: np.ndarray):
     """Points, normals and gaps of one part, ordered along ``along``; the corner line is
-    carried out to the first and last wall point of the end stations (no extrapolation
-    beyond the data, but the slab's mean position would fall short by ~1–2 mm)."""
+    carried out to the first and last wall point of the end stations, at most
+    ``_locate.END_REACH_MM`` (no extrapolation beyond the data, but the slab's mean
+    position would fall short by ~1–2 mm)."""
     ix = part.index
     pts, s_n, w_n = loc.corner[ix], loc.skin_n[ix], loc.wall_n[ix]
     gaps = part.gaps
