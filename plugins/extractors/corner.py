@@ -51,6 +51,10 @@ EDGE_ONLY_BEYOND_MM = 5.0
 # pass 1 runs on every k-th point, k chosen to leave about this density (points/mm²);
 # the counts a valid station needs scale with it (``_locate.MIN_COUNTS``)
 PASS1_POINTS_PER_MM2 = 0.75
+# the end stations of a chain are tested against the line of their inner neighbours
+# for errors above this (mm; the line is extrapolated, and sags and bows bend it by
+# ~0.01 mm over those 5 mm)
+END_JUMP_MM = 0.12
 # a seam running on past its stations is followed for up to this many more EXTEND_MMs
 MAX_EXTENSIONS = 5
 
@@ -216,14 +220,14 @@ def _reject_jumps(corner: np.ndarray, valid: np.ndarray, chain: np.ndarray) -> n
         if len(idx) >= 16:
             # the 5 stations at each end have no centred window (the edge-padded median
             # is the end value itself): test them against the line of their inner
-            # neighbours' medians, for gross errors only (the line is extrapolated)
+            # neighbours' medians, for errors over END_JUMP_MM (the line is extrapolated)
             k = np.arange(len(idx))
             for ends, inner in ((k[:5], k[5:11]), (k[-5:], k[-11:-5])):
                 c0 = med[inner].mean(0)
                 d = np.linalg.svd(med[inner] - c0)[2][0]  # the seam's local direction
                 r = p[ends] - c0
                 dev[ends] = np.linalg.norm(r - np.outer(r @ d, d), axis=1)
-                lim[ends] = np.maximum(lim[ends], 0.25)
+                lim[ends] = np.maximum(lim[ends], END_JUMP_MM)
         out[idx[dev > lim]] = False
     return out
 
