@@ -16,7 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 
-def _cell_keys(points: NDArray[np.float64], edge_mm: float, origin_mm) -> NDArray[np.int64] | None:
+def _cell_keys(
+    points: NDArray[np.float64], edge_mm: float, origin_mm: NDArray[np.float64]
+) -> NDArray[np.int64] | None:
     """One int64 key per point for its cube, or None when the grid has ≥ 2**52 cells."""
     cols = [np.floor((points[:, k] - origin_mm[k]) / edge_mm) for k in range(3)]
     dims = [float(c.max()) + 1.0 if len(c) else 1.0 for c in cols]
@@ -25,7 +27,9 @@ def _cell_keys(points: NDArray[np.float64], edge_mm: float, origin_mm) -> NDArra
     return ((cols[0] * dims[1] + cols[1]) * dims[2] + cols[2]).astype(np.int64)
 
 
-def _sorted_cells(points, edge_mm: float, origin_mm):
+def _sorted_cells(
+    points: NDArray[np.float64], edge_mm: float, origin_mm: NDArray[np.float64]
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]] | None:
     """(order, first): a stable argsort of the points by cube and, in that order, True
     at the first point of each cube; None when the grid is too big for one key."""
     key = _cell_keys(points, edge_mm, origin_mm)

@@ -143,7 +143,9 @@ def _thin(pts: FloatArray, voxel_mm: float) -> FloatArray:
     return pts[np.sort(voxel_firsts(pts, voxel_mm, pts.min(axis=0)))]
 
 
-def _near_box(pts: FloatArray, rot: FloatArray, shift: FloatArray, lo, hi) -> FloatArray:
+def _near_box(
+    pts: FloatArray, rot: FloatArray, shift: FloatArray, lo: FloatArray, hi: FloatArray
+) -> FloatArray:
     """Cloud points (N, 3) that may map into the robot-frame box [lo, hi] under
     ``rot @ p + shift``: the box's corners mapped into the cloud frame bound a larger
     axis-aligned box there, and points outside it are dropped."""

@@ -34,7 +34,8 @@ class Located:
     """Per-station corner fits (K stations). corner, skin_n, wall_n, across : (K, 3) scan
     frame; along : (K,) mm offset of the corner along the station tangent; height : (K,)
     wall height mm; valid : (K,) bool; counts : (K, 2) skin/wall points; rms : (K,) mm;
-    ends : (K, 2, 3) the corner line at the first and last wall point along the slab;
+    ends : (K, 2, 3) the corner line at the first and last wall point along the slab
+    (at most ``END_REACH_MM`` from the corner);
     from_edge : (K,) bool, located by ``_sections.edge_bracket`` (no wall points)."""
 
     corner: np.ndarray
@@ -80,7 +81,8 @@ class PointGrid:
         shape = np.floor((q[:, :2].max(0) - base) / cell).astype(np.int64) + 2
         flat = np.floor((q[:, 0] - base[0]) / cell).astype(np.int64) * shape[1]
         flat += np.floor((q[:, 1] - base[1]) / cell).astype(np.int64)
-        flat[(q[:, 2] <= -1.0) | (q[:, 2] >= 100.0)] = shape[0] * shape[1]
+        band = (q[:, 2] > -1.0) & (q[:, 2] < 100.0) & np.isfinite(q[:, :2]).all(1)
+        flat[~band] = shape[0] * shape[1]
         return cls(base, shape, cell, flat)
 
     def take(self, idx: np.ndarray) -> PointGrid:

@@ -104,7 +104,9 @@ def restation(
         s_all = (corner[all_sel] - c0) @ d
         o = np.argsort(s_all)
         n = np.interp(st, s_all[o], count[all_sel][o].astype(float))
-        side = np.stack([np.interp(st, s, across[sel][order][:, j]) for j in range(3)], 1)
+        a = across[sel][order]
+        a = a * np.where(a @ a.sum(0) < 0.0, -1.0, 1.0)[:, None]  # joined chains agree
+        side = np.stack([np.interp(st, s, a[:, j]) for j in range(3)], 1)
         side /= np.maximum(np.linalg.norm(side, axis=1, keepdims=True), 1e-12)
         uv_out.append(uv)
         ch_out.append(np.full(len(st), new_id))
@@ -137,7 +139,7 @@ def extension(
 
     corner_uv : (K, 2) corners in skin (u, v), s_mm : (K,) station positions along their
     chain, sorted within each chain. An end counts when a valid station lies within
-    ``reach`` mm of the chain's last station there and ten more within ``span``; new
+    ``reach`` mm of the chain's last station there, with ten in all within ``span``; new
     stations continue the line fitted to those ``span`` mm of valid corners, every
     ``step`` mm for ``extend`` mm. Returns uv (M, 2), group (M,): one id per extended end,
     in station order along it, s (M,), and per group the station whose ``across`` the

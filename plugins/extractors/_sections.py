@@ -238,7 +238,7 @@ def fit_sections(
     prior = np.zeros((k, 3))
     ridge = np.zeros((k, 3))
     ns, nw, rs, rw = np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k)
-    # From the second iteration on (the wall prior is fixed after the first), a station
+    # From the third iteration on (the wall prior is set after the first), a station
     # whose point selection comes out as last time keeps its fits, and so would select
     # the same points ever after: it is done. Later iterations visit the others only
     # (the same result as iterating every station, in less time).
@@ -324,7 +324,8 @@ def edge_bracket(
     taken perpendicular to the skin; whether the bracket holds (``min_skin`` skin and
     ``min_top`` raised points, the two sides 0.8 mm apart at most); and the step's
     height (n,) mm, the mean height of the top within 1.5 mm of its edge (the wall-height
-    column cannot measure it: it has no points between the fillet and the top)."""
+    column cannot measure it: it has no points between the fillet and the top), NaN
+    where the bracket does not hold."""
     a, b, c = abc.T
     r = c - _plane(alpha, si, a, b)  # height above the station's skin plane
     near = np.abs(b) < 3.0

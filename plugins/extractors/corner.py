@@ -232,7 +232,9 @@ def _reject_jumps(corner: np.ndarray, valid: np.ndarray, chain: np.ndarray) -> n
     return out
 
 
-def _sorted(loc: Located, chain, s_mm, wall_win):
+def _sorted(
+    loc: Located, chain: np.ndarray, s_mm: np.ndarray, wall_win: np.ndarray
+) -> tuple[Located, np.ndarray, np.ndarray, np.ndarray]:
     """Stations re-sorted along each chain by their corners (which sit at their slab's
     mean along-position, not at the station)."""
     perm = np.lexsort((s_mm + loc.along, chain))
@@ -240,13 +242,23 @@ def _sorted(loc: Located, chain, s_mm, wall_win):
 
 
 def _extend_ends(
-    points, q, grid: PointGrid, skin: SkinModel, loc: Located, chain, s_mm, wall_win, params,
-    foot_hi,
-):
+    points: np.ndarray,
+    q: np.ndarray,
+    grid: PointGrid,
+    skin: SkinModel,
+    loc: Located,
+    chain: np.ndarray,
+    s_mm: np.ndarray,
+    wall_win: np.ndarray,
+    params: CornerParams,
+    foot_hi: float,
+) -> tuple[Located, np.ndarray, np.ndarray, np.ndarray]:
     """Follow seams past the ends of their stations: where pass 2 found valid corners
     out to a chain's last station (pass 1 saw the seam end more than ``EXTEND_MM``
     short of where it is), lay stations another ``EXTEND_MM`` on along the corners' line
-    and fit them, until an end is found (at most ``MAX_EXTENSIONS`` times)."""
+    and fit them, until an end is found (at most ``MAX_EXTENSIONS`` times). Each
+    extension is fitted as a chain of its own (its tilt prior and neighbour heights
+    come from its own stations), the wall side taken from the end it continues."""
     for _ in range(MAX_EXTENSIONS):
         valid = _reject_jumps(loc.corner, loc.valid, chain)
         uv, grp, s_new, ref = _restation.extension(
@@ -325,7 +337,8 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
     # the skin model needs coverage, not density: about half a million points are plenty
     coarse = _coarse(points[:: max(1, len(points) // 500_000)], params.skin_voxel_mm)
     skin = fit_skin(coarse, params.skin_knot_mm)
-    # points per mm² of panel: the coarse cloud holds ~one centroid per skin_voxel_mm square
+    # points per mm² of panel, roughly: the coarse cloud holds about one centroid per
+    # skin_voxel_mm square of skin (walls and tops add a few: the estimate runs low)
     density = len(points) / (len(coarse) * params.skin_voxel_mm**2)
     q = skin.local(points)
     foot_hi = min(1.5, max(0.5, params.min_wall_mm - 0.3))

@@ -42,15 +42,19 @@ class AutoConfig:
 
 GAP_FACTOR = 3.0
 FILLER_WEIGHT = 0.05
+MAX_FILLERS = 100  # per gap
 
 
 def _bridged(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """q (M, 3) with points on the chord of every gap, and the mask of the real ones."""
     step = np.linalg.norm(np.diff(q, axis=0), axis=1)
-    if len(step) < 3:
+    moved = step[step > 1e-9]  # repeated points do not set the spacing
+    if len(moved) < 3:
         return q, np.ones(len(q), bool)
-    spacing = max(float(np.median(step)), 1e-6)
-    fill = np.where(step > GAP_FACTOR * spacing, np.ceil(step / spacing).astype(int) - 1, 0)
+    spacing = float(np.median(moved))
+    fill = np.where(
+        step > GAP_FACTOR * spacing, np.minimum(np.ceil(step / spacing) - 1, MAX_FILLERS), 0
+    ).astype(int)
     if not fill.any():
         return q, np.ones(len(q), bool)
     parts, real = [q[:1]], [np.ones(1, bool)]
@@ -81,8 +85,9 @@ def _search(
     rest is noise or outliers)."""
     length = float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
     p = cfg.degree
-    n_max = int(min(cfg.max_ctrl, max(p + 1, len(q) - 1)))
-    n_max = max(min(n_max, p + 1 + int(length / cfg.min_span)), min(p + 1, len(q)))
+    n_real = int(np.count_nonzero(real))  # the fillers add no control points' worth
+    n_max = int(min(cfg.max_ctrl, max(p + 1, n_real - 1)))
+    n_max = max(min(n_max, p + 1 + int(length / cfg.min_span)), min(p + 1, n_real))
     n = min(p + 1, n_max)
     cent = cfg.centripetal
     prev: tuple[core.Fit, float] | None = None
@@ -108,13 +113,18 @@ def fit_auto(q: np.ndarray, cfg: AutoConfig, ctx: RunContext | None = None) -> c
         qf[-1] = _end_point(q[::-1], cfg.end_fit)
     target = max(cfg.tolerance, 1.1 * core.noise_rms(q))
     qf, real = _bridged(qf)
+    # each filler's gap: the real points before and after it
+    k = np.arange(len(qf))
+    before = np.maximum.accumulate(np.where(real, k, 0))
+    after = np.minimum.accumulate(np.where(real, k, len(qf) - 1)[::-1])[::-1]
     w = np.where(real, 1.0, FILLER_WEIGHT)
     for _ in range(2):
         fit = _search(qf, cfg, w, target, real)
         sigma = 1.4826 * float(np.median(fit.dist[(w > 0) & real])) + 1e-6
         w = (fit.dist <= max(cfg.outlier_sigma * sigma, 3.0 * cfg.tolerance)).astype(float)
         w[0] = w[-1] = 1.0
-        w[~real] = FILLER_WEIGHT
+        # a gap's fillers weigh nothing where either of its ends is an outlier
+        w[~real] = (FILLER_WEIGHT * np.minimum(w[before], w[after]))[~real]
     fit = _search(qf, cfg, w, target, real)
     if cfg.max_curvature is not None:
         from gluekit_plugins.fitters._curvature import constrain_curvature

@@ -111,3 +111,16 @@ def test_no_swing_across_gaps_between_a_dense_stretch_and_lone_points():
     seam = SeamPoints("s", "step", pts, up, side, ordered=True)
     s = plugin.run(seam, plugin.params(), RunContext()).sample(0.5)[2]
     assert np.abs(s[:, 1:]).max() < 0.15
+
+
+def test_gap_fillers_bounded_when_points_repeat():
+    # repeated support points (zero steps) must not set the gap spacing: with them a
+    # 10 mm gap once asked for 20 million filler points
+    from gluekit_plugins.fitters._bspline_auto import MAX_FILLERS, _bridged
+
+    x = np.r_[np.zeros(10), np.arange(1.0, 21.0), 30.0]
+    q = np.c_[x, np.zeros_like(x), np.zeros_like(x)]
+    bridged, real = _bridged(q)
+    assert real.sum() == len(q)
+    assert len(bridged) - len(q) == 9  # the 10 mm gap at 1 mm spacing
+    assert len(_bridged(np.r_[q, [[1e4, 0.0, 0.0]]])[0]) <= len(q) + 1 + 9 + MAX_FILLERS
