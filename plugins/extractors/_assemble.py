@@ -44,11 +44,19 @@ def split_parts(
     return parts
 
 
-def running_median(x: Arr, half: int) -> Arr:
-    """Median of x over a window of ±half samples (edges use the available samples)."""
+def running_median(x: Arr, half: int, skip_nan: bool = False) -> Arr:
+    """Median of x over a window of ±half samples. Edges use the end sample repeated,
+    or with ``skip_nan`` only the samples there are, NaNs ignored (NaN where a window
+    holds none)."""
     n = len(x)
     if n == 0:
         return x
-    pad = np.pad(x, half, mode="edge")
+    if not skip_nan:
+        pad = np.pad(x, half, mode="edge")
+        return np.median(np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1), axis=1)[:n]
+    pad = np.pad(x.astype(float), half, constant_values=np.nan)
     win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
-    return np.median(win, axis=1)[:n]
+    ok = np.isfinite(win).any(1)
+    out = np.full(n, np.nan)
+    out[ok] = np.nanmedian(win[ok], axis=1)
+    return out

@@ -49,28 +49,58 @@ class Stations:
     has_data: NDArray[np.bool_]
 
 
+@dataclass(frozen=True)
+class PointGrid:
+    """Each point's cell on a (u, v) raster of ``cell`` mm over the points in the
+    height band (c within −1…100 mm of the skin), built once per run and raster size.
+    base : (2,) mm, the raster's corner, ``margin`` cells below the band's points;
+    shape : (2,) cells; flat : (N,) row-major cell index, or shape[0] * shape[1] for
+    points off the band."""
+
+    base: np.ndarray
+    shape: np.ndarray
+    cell: float
+    flat: np.ndarray
+
+    @classmethod
+    def of(cls, q: Arr, cell: float, margin: int = 1) -> PointGrid:
+        """The grid of points in panel coordinates q (N, 3) mm."""
+        band = (q[:, 2] > -1.0) & (q[:, 2] < 100.0) & np.isfinite(q[:, :2]).all(1)
+        if not band.any():
+            return cls(np.zeros(2), np.ones(2, np.int64), cell, np.ones(len(q), np.int64))
+        base = q[band, :2].min(0) - margin * cell
+        shape = np.floor((q[band, :2].max(0) - base) / cell).astype(np.int64) + 2
+        flat = np.floor((q[:, 0] - base[0]) / cell).astype(np.int64) * shape[1]
+        flat += np.floor((q[:, 1] - base[1]) / cell).astype(np.int64)
+        flat[~band] = shape[0] * shape[1]
+        return cls(base, shape, cell, flat)
+
+    @property
+    def size(self) -> int:
+        """Cells on the raster (the value ``flat`` holds for points off the band)."""
+        return int(self.shape[0] * self.shape[1])
+
+    def take(self, idx: np.ndarray) -> PointGrid:
+        """The grid of the points ``idx``."""
+        return PointGrid(self.base, self.shape, self.cell, self.flat[idx])
+
+
 def foot_raster(
-    uv: Arr, r: Arr, lo: float, hi: float, cell: float, min_count: int = 1
+    grid: PointGrid, r: Arr, lo: float, hi: float, min_count: int = 1
 ) -> tuple[Idx, Idx, Arr]:
-    """Cells (integer (P, 2) indices from ``base``) holding ``min_count`` wall-foot
-    points, and the step-edge cells (``step_edge_cells``) farther than 3 cells from any
-    of them, on the same grid: (foot cells, edge cells, base)."""
+    """Cells (integer (P, 2) indices on ``grid``) holding ``min_count`` wall-foot
+    points (``lo``–``hi`` mm over the skin, ``r`` (N,)), and the step-edge cells
+    (``step_edge_cells``) farther than 3 cells from any of them: (foot cells, edge
+    cells, the grid's base)."""
     none = np.zeros((0, 2), np.int64)
-    sel = (r > -1.0) & (r < 100.0)
-    if not sel.any():
+    n, shape = grid.size, grid.shape
+    if not (grid.flat < n).any():
         return none, none, np.zeros(2)
-    base = uv[sel].min(0) - 2.0 * cell
-    shape = np.floor((uv[sel].max(0) - base) / cell).astype(np.int64) + 2
-    # one flat cell index per point (points outside ``sel`` get a cell of their own)
-    flat = np.floor((uv[:, 0] - base[0]) / cell).astype(np.int64) * shape[1]
-    flat += np.floor((uv[:, 1] - base[1]) / cell).astype(np.int64)
-    n = int(shape[0] * shape[1])
-    flat[~sel] = n
     foot = (r >= lo) & (r <= hi)
-    counts = np.bincount(flat[foot], minlength=n + 1)[:n]
+    counts = np.bincount(grid.flat[foot], minlength=n + 1)[:n]
     occupied = np.flatnonzero(counts >= min_count)
     cells = np.c_[occupied // shape[1], occupied % shape[1]]
-    edges = step_edge_cells(flat, r, shape, lo, hi)
+    edges = step_edge_cells(grid.flat, r, shape, lo, hi)
     if len(edges) and len(cells):
         # where a foot line exists the face was seen; a second, offset line beside it
         # (e.g. a shadow's edge) would only disturb it
@@ -78,7 +108,7 @@ def foot_raster(
         near_foot[cells[:, 0], cells[:, 1]] = True
         near_foot = ndimage.binary_dilation(near_foot, structure=np.ones((7, 7)))
         edges = edges[~near_foot[edges[:, 0], edges[:, 1]]]
-    return cells, edges, base
+    return cells, edges, grid.base
 
 
 def along_seams(edge_frags: list[Fragment], foot_frags: list[Fragment], tol_deg: float = 10.0):

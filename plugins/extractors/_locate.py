@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 from gluekit_plugins.extractors import _sections
+from gluekit_plugins.extractors._chains import PointGrid
 from gluekit_plugins.extractors._skin import SkinModel
 
 FOOT_LO_MM = 0.2
@@ -59,35 +60,6 @@ class Located:
         return Located(
             *(np.concatenate([getattr(self, f.name), getattr(more, f.name)]) for f in fields(self))
         )
-
-
-@dataclass(frozen=True)
-class PointGrid:
-    """Each point's cell on one (u, v) raster of ``cell`` mm, for all of a run's fits
-    (built once). flat : (N,) row-major cell index in ``shape``, or shape[0] * shape[1]
-    for points off the raster's height band (c outside −1…100 mm)."""
-
-    base: np.ndarray
-    shape: np.ndarray
-    cell: float
-    flat: np.ndarray
-
-    @classmethod
-    def of(cls, q: np.ndarray, cell: float = 2.0) -> PointGrid:
-        """The grid of points in panel coordinates q (N, 3) mm."""
-        if len(q) == 0:
-            return cls(np.zeros(2), np.ones(2, np.int64), cell, np.zeros(0, np.int64))
-        base = q[:, :2].min(0) - cell
-        shape = np.floor((q[:, :2].max(0) - base) / cell).astype(np.int64) + 2
-        flat = np.floor((q[:, 0] - base[0]) / cell).astype(np.int64) * shape[1]
-        flat += np.floor((q[:, 1] - base[1]) / cell).astype(np.int64)
-        band = (q[:, 2] > -1.0) & (q[:, 2] < 100.0) & np.isfinite(q[:, :2]).all(1)
-        flat[~band] = shape[0] * shape[1]
-        return cls(base, shape, cell, flat)
-
-    def take(self, idx: np.ndarray) -> PointGrid:
-        """The grid of the points ``idx``."""
-        return PointGrid(self.base, self.shape, self.cell, self.flat[idx])
 
 
 def near_points(grid: PointGrid, uv: np.ndarray, reach: float) -> np.ndarray:
@@ -187,7 +159,7 @@ def locate(
     if wall_win is None:
         wall_win = np.full(len(uv), cfg.wall_window)
     if grid is None:
-        grid = PointGrid.of(q)
+        grid = PointGrid.of(q, 2.0)
     origin, normal, tan, across, abc, si, abc0, si0 = slabs(
         points, grid, q, skin, uv, chain, cfg, params.step_mm, wall_win, toward
     )

@@ -31,6 +31,12 @@ def _end(p: Arr, d: Arr, tail: bool, span: float) -> tuple[Arr, Arr]:
     return c, (u if u @ d > 0 else -u)
 
 
+def _line_at(s: Arr, f: Arr, at: Arr) -> Arr:
+    """(M, D): the least-squares line through the points f (K, D) at positions s (K,),
+    evaluated at ``at`` (M,): how stations continue a seam beyond its data."""
+    return np.stack([np.polyval(np.polyfit(s, f[:, j], 1), at) for j in range(f.shape[1])], 1)
+
+
 def _line_dist(p: Arr, c: Arr, u: Arr) -> Arr:
     r = p - c
     return np.linalg.norm(r - np.outer(r @ u, u), axis=1)
@@ -98,8 +104,7 @@ def restation(
         uv = np.stack([np.interp(st, s, f[:, j]) for j in range(2)], 1)
         for end, beyond in ((s < s[0] + 30.0, st < s[0]), (s > s[-1] - 30.0, st > s[-1])):
             if beyond.any() and np.count_nonzero(end) >= 3:
-                for j in range(2):
-                    uv[beyond, j] = np.polyval(np.polyfit(s[end], f[end, j], 1), st[beyond])
+                uv[beyond] = _line_at(s[end], f[end], st[beyond])
         all_sel = np.isin(chain, members)
         s_all = (corner[all_sel] - c0) @ d
         o = np.argsort(s_all)
@@ -160,10 +165,7 @@ def extension(
                 continue
             new = bound + sign * step * np.arange(1, round(extend / step) + 1)
             new = np.sort(new)
-            uv = np.stack(
-                [np.polyval(np.polyfit(s_mm[near], corner_uv[near, j], 1), new) for j in (0, 1)],
-                1,
-            )
+            uv = _line_at(s_mm[near], corner_uv[near], new)
             uv_out.append(uv)
             grp_out.append(np.full(len(new), len(ref)))
             s_out.append(new)

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from gluekit_plugins.extractors._assemble import running_median
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
@@ -152,13 +153,7 @@ def _chain_running_median(value: Arr, chain: Idx, half: int) -> Arr:
     out = np.full(len(value), np.nan)
     for c in np.unique(chain):
         idx = np.flatnonzero(chain == c)
-        pad = np.pad(value[idx].astype(float), half, constant_values=np.nan)
-        win = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1)
-        ok = np.isfinite(win).any(1)
-        med = np.full(len(idx), np.nan)
-        if ok.any():
-            med[ok] = np.nanmedian(win[ok], axis=1)
-        out[idx] = med
+        out[idx] = running_median(value[idx], half, skip_nan=True)
     return out
 
 

@@ -27,7 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 from gluekit_plugins.extractors import _assemble, _chains, _labels, _restation
-from gluekit_plugins.extractors._locate import FOOT_LO_MM, Located, PointGrid, locate
+from gluekit_plugins.extractors._chains import PointGrid
+from gluekit_plugins.extractors._locate import FOOT_LO_MM, Located, locate
 from gluekit_plugins.extractors._skin import SkinModel, fit_skin
 from pydantic import Field
 
@@ -146,7 +147,8 @@ def _coarse(points: np.ndarray, voxel: float) -> np.ndarray:
 
 
 def _stations(q: np.ndarray, params: CornerParams, foot_hi: float) -> tuple[np.ndarray, ...]:
-    cells, edges, base = _chains.foot_raster(q[:, :2], q[:, 2], FOOT_LO_MM, foot_hi, CELL_MM)
+    raster = PointGrid.of(q, CELL_MM, margin=2)
+    cells, edges, base = _chains.foot_raster(raster, q[:, 2], FOOT_LO_MM, foot_hi)
     min_len = min(params.min_length_mm, 10.0)
     frags = _chains.fragments(cells, base, CELL_MM, min_len, 1.5)
     frags += _chains.along_seams(_chains.fragments(edges, base, CELL_MM, min_len, 1.5), frags)
@@ -349,7 +351,7 @@ def run(cloud: Cloud, params: CornerParams, ctx: RunContext) -> list[SeamPoints]
     # pass 1 only places and joins the chains: a thinned cloud is plenty
     stride = max(1, int(density / PASS1_POINTS_PER_MM2 + 0.01))
     sub = np.arange(0, len(points), stride)
-    grid = PointGrid.of(q)
+    grid = PointGrid.of(q, 2.0)  # for the fits' point search (``_locate.near_points``)
     loc = locate(
         points[sub],
         q[sub],

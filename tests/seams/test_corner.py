@@ -314,15 +314,10 @@ def test_low_z_step_tilt_prior_not_set_by_an_overhang():
     # a 1.6 mm Z: where a dropped stretch leaves only the top flange (28 mm up) in a
     # station's height column, its wall band once opened onto the step's top face; those
     # few stations' false lean then set the whole chain's tilt prior (RMS 0.13 mm)
-    from gluekit_plugins.sim import PanelSpec, ScannerSpec, StringerSpec, simulate_panel
-
-    spec = PanelSpec(
-        skin={"shape": "flat", "length_mm": 150.0, "margin_mm": 120.0},
-        stringers=(StringerSpec(profile="z", thickness_mm=1.6),),
-        scanner=ScannerSpec(stripe_width_mm=180.0, tilts_deg=(-30.0, 30.0), range_sigma_mm=0.025),
-        seed=1,
+    scan = _single(
+        "z", {"tilts_deg": (-30.0, 30.0), "range_sigma_mm": 0.025}, seed=1, length_mm=150.0,
+        thickness_mm=1.6,
     )
-    scan = simulate_panel(spec)
     cloud = voxel_then_outliers(scan.points)
     found = corner.run(cloud, corner.params(min_wall_mm=1.5), RunContext())
     assert len(found) == 2
