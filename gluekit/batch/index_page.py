@@ -6,7 +6,11 @@ with an extra ``"dir"`` (the run's output folder relative to ``out_dir``:
 ``"rel"`` (the scan's path relative to the source folder) and ``"cell_name"``
 (the cell it ran for when its ``cell`` section does not say), and a summary mapping
 (counts, batch time; optional ``source``, ``cell``, ``started_utc``; any other
-scalar keys are listed).
+scalar keys are listed; ``flow_history`` and ``flow_tolerance`` feed the dispenser
+flow table, ``gluekit.batch.index_trend.flow_html``).
+
+Inspections: an inspection row (``kind: inspect``) links to its ``inspection.html``;
+the row of the plan it inspected (same ``dir``) links to it too.
 
 Several cells: when the rows name more than one cell the table gets a cell column
 and a ``table#percell`` above it counts released/held/failed per cell; clicking a
@@ -33,7 +37,7 @@ from pathlib import Path, PurePosixPath
 from typing import Any
 
 from gluekit.atomic import write_text
-from gluekit.batch.index_trend import panel_history, trend_html
+from gluekit.batch.index_trend import flow_html, panel_history, trend_html
 from gluekit.htmlkit import STATUS_ORDER, badge, esc, fit_tolerance_mm, num, reasons, rel_link
 
 __all__ = ["panel_history", "render_index", "title", "worst_deviation_mm", "write_index"]
@@ -95,7 +99,14 @@ def _cell_html(row: dict) -> str:
     return f'<span class="cellname">{esc(name)}</span>' if name else "—"
 
 
-def _row_html(row: dict, exists: Callable[[str], bool], with_cell: bool = False) -> str:
+def _row_html(
+    row: dict,
+    exists: Callable[[str], bool],
+    with_cell: bool = False,
+    inspected: dict[str, str] | None = None,
+) -> str:
+    """One table row; ``inspected``: plan folder → the status of its inspection in this
+    batch (a plan's row then links to the inspection page as well)."""
     status = str(row.get("status") or "unknown")
     d = str(row.get("dir") or "")
     scan = Path(str((row.get("scan") or {}).get("path") or d or row.get("rel") or "")).name
@@ -112,6 +123,12 @@ def _row_html(row: dict, exists: Callable[[str], bool], with_cell: bool = False)
         if d and exists(f"{d}/{page}.html")
         else f'{esc(scan)} <span class="muted">(no {page})</span>'
     )
+    insp = (inspected or {}).get(d) if page == "report" else None
+    if insp is not None and exists(f"{d}/inspection.html"):
+        scan_html += (
+            f' <a class="insp" href="{rel_link(d, "inspection.html")}" '
+            f'data-status="{esc(insp)}">inspection: {esc(insp)}</a>'
+        )
     why_key, why_html = _reason_html(row)
     cells = [
         (STATUS_ORDER.get(status, 9), badge(status, status)),
@@ -183,6 +200,7 @@ def _summary_html(rows: list[dict], summary: dict) -> str:
     if secs is not None and math.isfinite(_float(secs)):
         parts.append(f"batch time {_float(secs):.1f} s")
     skip = {"history", "batch_time_s", "seconds", "elapsed_s", "wall_s", "title"}
+    skip |= {"flow_history", "flow_tolerance"}
     skip |= {"source", "cell", "started_utc", *STATUS_ORDER, *(f"n_{k}" for k in STATUS_ORDER)}
     extra = [
         f"{esc(k)}: {esc(v)}"
@@ -251,7 +269,8 @@ document.querySelectorAll("#scans th").forEach(function (th, col) {
   });
 });
 function showCell(cell) {
-  document.querySelectorAll("#scans tbody tr, #trend tbody tr").forEach(function (tr) {
+  document.querySelectorAll("#scans tbody tr, #trend tbody tr, #flow tbody tr").forEach(
+      function (tr) {
     var c = tr.getAttribute("data-cell") || "";
     tr.hidden = cell !== "" && c !== "" && c !== cell;
   });
@@ -287,11 +306,14 @@ ul.why{margin:0;padding-left:16px;max-width:60em}
 .nfp{color:#5f6368;font-family:ui-monospace,monospace;font-size:12px}
 .nfp::after{content:"NOT FOR PRODUCTION";display:inline-block;margin-left:4px;
 font:700 10px system-ui,sans-serif;color:#c5221f;border:1px solid #c5221f;padding:0 3px}
-a.scan,.cellname{white-space:nowrap}
+a.scan,.cellname,a.insp{white-space:nowrap}a.insp{font-size:12px}
 #percell{margin:0 0 10px}#percell tbody tr{cursor:pointer}#percell td.cnt{text-align:right}
 #percell tr.on td{background:#e8f0fe;font-weight:700}
 svg.spark .tol{stroke:#c5221f;stroke-dasharray:4 3}svg.spark .tl{font:9px sans-serif;
 fill:#c5221f;text-anchor:end}
+svg.spark.flow .ok{fill:#e6f4ea}svg.spark.flow .plan{stroke:#5f6368;stroke-dasharray:3 2}
+svg.spark.flow .tl{fill:#5f6368}#flow td.suggest{color:#e37400;font-weight:700}
+.fv{white-space:nowrap;font-size:12px}
 @media print{th{cursor:auto}body{margin:8mm}}
 """
 
@@ -327,8 +349,13 @@ def render_index(
         "programs",
     ]
     thead = "".join(f"<th>{esc(h)}</th>" for h in heads)
+    inspected = {
+        str(r.get("dir")): str(r.get("status"))
+        for r in rows
+        if r.get("kind") == "inspect" and r.get("dir")
+    }
     tbody = (
-        "".join(_row_html(r, exists, with_cell) for r in ordered)
+        "".join(_row_html(r, exists, with_cell, inspected) for r in ordered)
         or f'<tr><td colspan="{len(heads)}">no scans</td></tr>'
     )
     text = esc(title(rows, summary))
@@ -337,7 +364,8 @@ def render_index(
         f"<style>{_CSS}</style></head><body><h1>{text}</h1>{_summary_html(rows, summary)}"
         f"{_per_cell_html(rows)}"
         f'<table id="scans"><thead><tr>{thead}</tr></thead><tbody>{tbody}</tbody></table>'
-        f"{trend_html(rows, summary)}<script>{_SORT_JS}</script></body></html>"
+        f"{trend_html(rows, summary)}{flow_html(rows, summary)}"
+        f"<script>{_SORT_JS}</script></body></html>"
     )
 
 

@@ -425,6 +425,14 @@ class BatchRun:
         )
         return [failure_result(task, why, "run", spec) for spec in task.cells]
 
+    def _flow_summary(self, rows: list[dict[str, Any]]) -> dict[str, Any]:
+        """The index's dispenser trend: each cell's inspections from the ledger."""
+        from gluekit.inspection.entries import FLOW_TOLERANCE
+
+        cells = sorted({str((r.get("cell") or {}).get("name") or "") for r in rows} - {""})
+        hist = {c: self._ledger_call(self.ledger.flow_history, c) or [] for c in cells}
+        return {"flow_history": hist, "flow_tolerance": FLOW_TOLERANCE}
+
     def _write_index(self) -> Path:
         rows = self.summary.rows
         history: dict[str, list[dict[str, Any]]] = {}
@@ -459,6 +467,7 @@ class BatchRun:
             "batch_time_s": self.summary.seconds,
             "unchanged": self.summary.unchanged,
             "ledger": self.ledger.path.name,
+            **self._flow_summary(rows),
         }
         try:
             return write_index(self.out, rows, summary)

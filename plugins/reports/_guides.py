@@ -168,6 +168,17 @@ def seam_labels(
     return out
 
 
+def design_labels(design, place: Placement) -> list[dict]:
+    """One label per placed design seam (``_nominal.DesignSeam``), half-way along it,
+    in the ``nominal`` layer; red when it holds the scan."""
+    out = []
+    for seam in design:
+        k = int(np.argmin(np.abs(seam.s_mm - 0.5 * (seam.s_mm.min() + seam.s_mm.max()))))
+        v = place.view_mm(seam.points[k][None])[0] + [0.0, 0.0, 4.0]
+        out.append(_label(seam.id, v, "nominal", "nominal bad" if seam.holds else "nominal"))
+    return out
+
+
 def distance_text(mm: float) -> str:
     """``2.9 m`` or ``350 mm``."""
     return f"{mm / 1000:.1f} m" if math.isfinite(mm) and mm >= 1000 else f"{mm:.0f} mm"

@@ -2,17 +2,24 @@
 
 Reads ``result["nominal"]`` as the run wrote it (``gluekit.result.NominalInfo`` where the
 model has it): ``seams[{id, found_ids, coverage, deviation_mean_mm, deviation_max_mm,
-verdict, …}]``, ``missing``, ``unexpected`` and, when given, ``reasons``, the
-placement (``registration``, ``registration_rms_mm``) and the limits (``match_mm``,
-``min_coverage``, ``max_deviation_mm``). Keys the result lacks are shown as "—"; a
-result without ``nominal`` (or with ``None``) gives no section.
+verdict, s_mm, points, deviation_along_mm, …}]``, ``missing``, ``unexpected`` and, when
+given, ``reasons``, the placement (``registration``, ``registration_rms_mm``) and the
+limits (``match_mm``, ``min_coverage``, ``max_deviation_mm``). Keys the result lacks are
+shown as "—"; a result without ``nominal`` (or with ``None``) gives no section. The
+table lists the design seams that hold the scan first (missing, partly found, off their
+place), in red. ``design_seams`` gives the placed design seams to the 3-D view and to
+the deviation-along-seam plots.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
+from ._analysis import FloatArray
 from ._html import esc, num, table
 
 #: Verdicts that hold the scan, and how each reads on the page.
@@ -23,6 +30,74 @@ VERDICT_TEXT = {
     "deviates": ("ko", "off its design place"),
     "unplaced": ("muted", "not placed: nothing measured"),
 }
+
+
+#: Table order: what holds the scan first.
+VERDICT_ORDER = {"missing": 0, "partial": 1, "deviates": 2, "unplaced": 3, "found": 4}
+
+
+@dataclass(frozen=True)
+class DesignSeam:
+    """One design seam as the run placed it (``nominal.seams[]``).
+
+    points : (M, 3) scan frame, mm (the result's ``placed_frame``; the file's part-frame
+        coordinates mapped by ``tracker_from_part``). s_mm : (M,) arc length along it.
+    deviation_mm : (M,) the found seam's distance from it, NaN where nothing covers it.
+    verdict : the run's (``found``, ``partial``, ``missing``, ``deviates``, ``unplaced``).
+    """
+
+    id: str
+    points: FloatArray
+    s_mm: FloatArray
+    deviation_mm: FloatArray
+    verdict: str
+
+    @property
+    def covered(self) -> np.ndarray:
+        """(M,) bool: a found seam lies on it there."""
+        return np.isfinite(self.deviation_mm)
+
+    @property
+    def holds(self) -> bool:
+        """It holds the scan (not found well enough, or off its design place)."""
+        return self.verdict in ("missing", "partial", "deviates")
+
+
+def _floats(values: Any, n: int) -> FloatArray:
+    out = np.full(n, np.nan)
+    for k, v in enumerate(list(values or [])[:n]):
+        out[k] = _float(v)
+    return out
+
+
+def design_seams(result: dict[str, Any]) -> list[DesignSeam]:
+    """The placed design seams of ``result["nominal"]`` (none when it has no placement).
+
+    Seams with fewer than two placed points (``unplaced``: the placement was refused)
+    are left out; they are in the table.
+    """
+    nom = result.get("nominal")
+    if not isinstance(nom, dict) or nom.get("placed_frame", "scan") != "scan":
+        return []
+    out = []
+    for s in nom.get("seams") or []:
+        if not isinstance(s, dict):
+            continue
+        try:
+            pts = np.asarray(s.get("points") or [], dtype=float).reshape(-1, 3)
+        except ValueError:
+            continue
+        keep = np.all(np.isfinite(pts), axis=1)
+        if keep.sum() < 2:
+            continue
+        s_mm = _floats(s.get("s_mm"), len(pts))
+        if not np.isfinite(s_mm).all():  # stations not given: arc length of the points
+            s_mm = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        dev = _floats(s.get("deviation_along_mm"), len(pts))
+        out.append(
+            DesignSeam(str(s.get("id")), pts[keep], s_mm[keep], dev[keep], str(s.get("verdict")))
+        )
+    return out
 
 
 def _float(v: Any) -> float:
@@ -97,8 +172,12 @@ def nominal_section(result: dict[str, Any]) -> str:
     if why:
         out += '<ul class="reasons" id="nominal-reasons">'
         out += "".join(f"<li>{esc(r)}</li>" for r in why) + "</ul>"
-    rows = [_row(s, nom) for s in seams]
-    heads = ["design seam", "found as", "length mm", "found", "mean off mm", "max off mm", ""]
+    ordered = sorted(seams, key=lambda s: VERDICT_ORDER.get(str(s.get("verdict")), 3))
+    rows = [_row(s, nom) for s in ordered]
+    cov, dev = _float(nom.get("min_coverage")), _float(nom.get("max_deviation_mm"))
+    found_h = f"found (≥ {100.0 * cov:.0f} %)" if math.isfinite(cov) else "found"
+    max_h = f"max off mm (≤ {dev:g})" if math.isfinite(dev) else "max off mm (no limit)"
+    heads = ["design seam", "found as", "length mm", found_h, "mean off mm", max_h, ""]
     out += table(heads, [r for r, _ in rows], "nominal", [c for _, c in rows])
     for key, text in (
         ("missing", "Design seams not found well enough"),

@@ -1,4 +1,5 @@
-"""The report's plots: fit residual along each seam against its tolerance, one
+"""The report's plots: fit residual along each seam against its tolerance, the found
+seam's distance from each design seam along it (against ``max_deviation_mm``), one
 joint-margin chart per seam against arc length, and the process (a one-line summary
 when speed and flow are constant, charts otherwise).
 
@@ -20,11 +21,14 @@ from gluekit.api import CheckReport, ScanState, ToolPath
 
 from ._analysis import FloatArray, SeamDeviation
 from ._joints import JointSeries, joint_series
+from ._nominal import DesignSeam
 from ._svg import Band, Chart, Series, render
 
 _BEAD_ROLES = ("lead_in", "bead", "lead_out")
 #: A tolerance above this many times the data's maximum is named, not drawn.
 TOL_DRAW_FACTOR = 1.6
+#: The same for a design seam's deviation: its limit matters even well above the data.
+DESIGN_TOL_DRAW_FACTOR = 4.0
 #: Joint margins above max(this, 1.5 × the largest per-pose smallest margin) are cut off.
 MARGIN_CAP_DEG = 30.0
 #: Speed or flow varying less than this fraction of its median counts as constant.
@@ -32,6 +36,7 @@ CONSTANT_REL = 0.01
 
 __all__ = [
     "JointSeries",
+    "design_deviation_charts",
     "deviation_charts",
     "joint_charts",
     "joint_margin_charts",
@@ -41,12 +46,15 @@ __all__ = [
 ]
 
 
-def _y_range(data_max: float, tol: float | None) -> tuple[tuple[float, float], list[str]]:
-    """(y0, y1) for data in [0, data_max] and whether the tolerance fits (else a note)."""
+def _y_range(
+    data_max: float, tol: float | None, factor: float = TOL_DRAW_FACTOR
+) -> tuple[tuple[float, float], list[str]]:
+    """(y0, y1) for data in [0, data_max] and whether the tolerance fits (else a note):
+    it is drawn up to ``factor`` times the data's maximum."""
     top = max(data_max * 1.15, 1e-3)
     if tol is None or not math.isfinite(tol):
         return (0.0, top), []
-    if tol <= TOL_DRAW_FACTOR * data_max:
+    if tol <= factor * data_max:
         return (0.0, max(top, tol * 1.12)), []
     return (0.0, top), [f"tolerance {tol:g} mm lies above the chart (largest here {data_max:.3f})"]
 
@@ -86,6 +94,69 @@ def deviation_charts(
         )
         out.append(render(chart))
     return out
+
+
+def _uncovered(seam: DesignSeam) -> list[tuple[float, float]]:
+    """[s0, s1] stretches of a design seam no found seam covers (half a station wide
+    around a lone uncovered station)."""
+    s, cov = seam.s_mm, seam.covered
+    half = 0.5 * float(np.median(np.diff(s))) if len(s) > 1 else 0.5
+    out, start = [], None
+    for k in range(len(s) + 1):
+        if k < len(s) and not cov[k]:
+            start = k if start is None else start
+        elif start is not None:
+            out.append(
+                (
+                    max(float(s[start]) - half, float(s[0])),
+                    min(float(s[k - 1]) + half, float(s[-1])),
+                )
+            )
+            start = None
+    return out
+
+
+def design_deviation_charts(
+    design: list[DesignSeam], max_deviation_mm: float | None
+) -> tuple[list[str], list[str]]:
+    """Per placed design seam with something found on it: the found seam's distance
+    from its design place (mm) against arc length along the design seam (mm), the
+    uncovered stretches shaded ("not found"), ``max_deviation_mm`` drawn when set.
+
+    Returns (charts, ids of the design seams with nothing found on them: no chart).
+    """
+    charts, empty = [], []
+    for seam in design:
+        order = np.argsort(seam.s_mm, kind="stable")
+        s, d = seam.s_mm[order], seam.deviation_mm[order]
+        if not np.isfinite(d).any():
+            empty.append(seam.id)
+            continue
+        seam = DesignSeam(seam.id, seam.points[order], s, d, seam.verdict)
+        lim = max_deviation_mm if max_deviation_mm and math.isfinite(max_deviation_mm) else None
+        (y0, y1), notes = _y_range(float(np.nanmax(d)), lim, DESIGN_TOL_DRAW_FACTOR)
+        bands = [
+            Band(a, b, f"not found, s = {a:.0f}–{b:.0f} mm", "uncovered")
+            for a, b in _uncovered(seam)
+        ]
+        charts.append(
+            render(
+                Chart(
+                    title=f"{seam.id}: found seam's distance from its design place",
+                    x_label="s along the design seam (mm)",
+                    y_label="deviation (mm)",
+                    series=[Series(s, d, "deviation", "#9467bd")],
+                    hlines=[(float(lim), f"max deviation {lim:g} mm")] if lim else [],
+                    bands=bands,
+                    y_range=(y0, y1),
+                    notes=notes,
+                    width=430,
+                    height=180,
+                    x_range=(float(s[0]), float(s[-1])),  # the whole design seam
+                )
+            )
+        )
+    return charts, empty
 
 
 def _s_of(label: str, n: int, paths: dict[str, ToolPath]) -> tuple[FloatArray, str]:

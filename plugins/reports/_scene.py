@@ -7,7 +7,9 @@ and scaled to metres (meshcat's unit; float32 keeps µm there), under one node
 ``seams`` (thick tubes drawn over everything, coloured by the scan points' distance
 against the fit tolerance, grey where the fit bridged a gap), ``path`` (the TCP
 along the beads), ``air`` (approach and retract moves), ``frames`` (tool triads),
-``gun``, ``failed`` and ``guides`` (scale bar, axes, robot base; ``_guides``).
+``gun``, ``failed``, ``nominal`` (the design seams placed by ``tracker_from_part``:
+thin dashed tubes, grey where a found seam covers them, red where none does, so a
+missing design seam is all red) and ``guides`` (scale bar, axes, robot base; ``_guides``).
 Labels, layer toggles, camera framing and the print snapshot are done in the
 page by ``_viewer``.
 """
@@ -31,7 +33,8 @@ from ._analysis import (
     height_rgb,
     skin_heights,
 )
-from ._guides import Placement, guides, seam_labels
+from ._guides import Placement, design_labels, guides, seam_labels
+from ._nominal import DesignSeam
 from ._offline_window import ColorPointsGeometry, OfflineWindow, as_columns
 
 BACKGROUND_RGB = (0.96, 0.96, 0.96)
@@ -41,6 +44,11 @@ TOL_STOPS = np.array([[0.10, 0.62, 0.22], [0.55, 0.75, 0.15], [0.96, 0.70, 0.05]
 BEYOND_RGB = np.array([0.85, 0.08, 0.08])
 GAP_RGB = np.array([0.55, 0.55, 0.55])
 AIR_RGB = (0.35, 0.65, 0.95)
+#: Design seams: where a found seam covers them, and where none does.
+NOMINAL_RGB = np.array([0.42, 0.44, 0.47])
+UNCOVERED_RGB = np.array([0.86, 0.10, 0.10])
+#: Design seam dashes: radius as a fraction of the found seams', dash and gap in radii.
+NOMINAL_RADIUS, DASH_RADII, GAP_RADII = 0.4, 10.0, 6.0
 #: Samples per seam tube (longer seams are resampled), and sides of its cross-section.
 TUBE_SAMPLES, TUBE_SIDES = 400, 8
 LAYER_ROOT = "/meshcat/gluekit"
@@ -152,6 +160,47 @@ def _seams(vis, devs: list[SeamDeviation], opts: SceneOptions, place: Placement,
         geom = g.TriangularMeshGeometry(place.local(verts), faces, col.astype(np.float32))
         mat = g.MeshBasicMaterial(vertexColors=True, depthTest=False)
         vis["gluekit/seams"][_safe(dev.seam_id)].set_object(g.Mesh(geom, mat))
+
+
+def dashes(s_mm: FloatArray, dash_mm: float, gap_mm: float) -> list[FloatArray]:
+    """Arc-length stations (mm) of each dash along [s0, s1]: dash, gap, dash, … (the
+    last dash may be short); each dash sampled at most ``dash_mm / 4`` apart."""
+    s0, s1 = float(np.nanmin(s_mm)), float(np.nanmax(s_mm))
+    out = []
+    a = s0
+    while a < s1 - 1e-9:
+        b = min(a + dash_mm, s1)
+        out.append(np.linspace(a, b, max(2, int(np.ceil(4 * (b - a) / dash_mm)) + 1)))
+        a = b + gap_mm
+    return out
+
+
+def _nominal(vis, design: list[DesignSeam], place: Placement, radius: float) -> None:
+    """Each placed design seam as one mesh of dashed thin tubes (see the module doc)."""
+    r = NOMINAL_RADIUS * radius
+    for seam in design:
+        order = np.argsort(seam.s_mm, kind="stable")
+        s, pts, covered = seam.s_mm[order], seam.points[order], seam.covered[order]
+        verts, faces, cols = [], [], []
+        n = 0
+        for st in dashes(s, DASH_RADII * r, GAP_RADII * r):
+            p = np.stack([np.interp(st, s, pts[:, k]) for k in range(3)], axis=1)
+            near = np.clip(np.searchsorted(s, st), 0, len(s) - 1)
+            v, f = tube(p, r, place.up_scan)
+            rgb = np.where(covered[near][:, None], NOMINAL_RGB, UNCOVERED_RGB)
+            verts.append(v)
+            faces.append(f + n)
+            cols.append(np.repeat(rgb, TUBE_SIDES, axis=0))
+            n += len(v)
+        if not verts:
+            continue
+        geom = g.TriangularMeshGeometry(
+            place.local(np.concatenate(verts)),
+            np.concatenate(faces).astype(np.uint32),
+            np.concatenate(cols).astype(np.float32),
+        )
+        mat = g.MeshBasicMaterial(vertexColors=True, depthTest=False)
+        vis["gluekit/nominal"][_safe(seam.id)].set_object(g.Mesh(geom, mat))
 
 
 def _cloud(vis, state: ScanState, opts: SceneOptions, place: Placement) -> float | None:
@@ -283,9 +332,14 @@ def build_view(
     markers: Markers,
     scan_from_robot: FloatArray,
     opts: SceneOptions,
+    design: list[DesignSeam] | None = None,
 ) -> View | None:
-    """Record the scan's scene (None when there is nothing to draw)."""
-    extent = _extent_points(state, devs)
+    """Record the scan's scene (None when there is nothing to draw).
+
+    design : the placed design seams (``_nominal.design_seams``), drawn as ``nominal``.
+    """
+    design = list(design or [])
+    extent = _extent_points(state, devs, design)
     if extent is None:
         return None
     origin = 0.5 * (extent.min(axis=0) + extent.max(axis=0))
@@ -305,9 +359,11 @@ def build_view(
     _seams(vis, devs, opts, place, radius)
     _paths(vis, state, scan_from_robot, opts, place)
     _markers(vis, markers, opts, place, radius)
+    _nominal(vis, design, place, radius)
     scale_mm, guide_labels = guides(vis, place, scan_from_robot, opts.robot_text, opts.has_robot)
     vis["gluekit"].set_transform(place.node_transform())
-    labels = seam_labels(devs, place, opts.seam_ok) + guide_labels
+    labels = seam_labels(devs, place, opts.seam_ok) + design_labels(design, place)
+    labels += guide_labels
     n_total = len(state.cloud) if state.cloud is not None else 0
     return View(
         window.blobs(),
@@ -338,19 +394,22 @@ def build_scene(
     markers: Markers,
     scan_from_robot: FloatArray,
     opts: SceneOptions,
+    design: list[DesignSeam] | None = None,
 ) -> str:
     """The static viewer page (HTML text) of ``build_view``; empty when nothing to draw."""
     from ._viewer import static_view
 
-    view = build_view(state, devs, markers, scan_from_robot, opts)
+    view = build_view(state, devs, markers, scan_from_robot, opts, design)
     return static_view(view) if view is not None else ""
 
 
-def _extent_points(state: ScanState, devs: list[SeamDeviation]) -> FloatArray | None:
+def _extent_points(
+    state: ScanState, devs: list[SeamDeviation], design: list[DesignSeam]
+) -> FloatArray | None:
     if state.cloud is not None and len(state.cloud) >= 3:
         pts = state.cloud.points
         return pts[downsample_index(len(pts), 50_000, seed=1)]
-    seam_pts = [d.points for d in devs if len(d.points)]
+    seam_pts = [d.points for d in devs if len(d.points)] + [d.points for d in design]
     if seam_pts:
         return np.concatenate(seam_pts)
     return None

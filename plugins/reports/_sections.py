@@ -34,8 +34,14 @@ from gluekit.api import RunContext, ScanState, htmlkit
 from ._analysis import FloatArray, SeamDeviation
 from ._checks import checks_section
 from ._html import esc, num, table
-from ._nominal import nominal_section
-from ._plots import deviation_charts, joint_margin_charts, process_charts, process_summary
+from ._nominal import design_seams, nominal_section
+from ._plots import (
+    design_deviation_charts,
+    deviation_charts,
+    joint_margin_charts,
+    process_charts,
+    process_summary,
+)
 from ._scene import Markers, SceneOptions, build_view
 from ._seams import seams_section
 from ._style import view_legend
@@ -119,7 +125,8 @@ def view(rep: Report) -> Section | None:
         robot_text=f"robot base ({cell.get('robot_description') or cell.get('robot') or '?'})",
         has_robot="robot_from_tracker" in (rep.ctx.calibration or {}),
     )
-    scene = build_view(rep.state, rep.devs, rep.markers, rep.scan_from_robot, opts)
+    design = design_seams(rep.result)
+    scene = build_view(rep.state, rep.devs, rep.markers, rep.scan_from_robot, opts, design)
     if scene is None:
         return None
     srcdoc = static_view(scene).replace("&", "&amp;").replace('"', "&quot;")
@@ -135,6 +142,7 @@ def view(rep: Report) -> Section | None:
             scene.scale_mm,
             scene.drawn_points,
             scene.total_points,
+            nominal="nominal" in scene.layers,
         )
     )
     return Section("view", "3-D view", body)
@@ -196,6 +204,24 @@ def _process_html(rep: Report) -> str:
     return out
 
 
+def _design_html(rep: Report) -> str:
+    """The deviation-along-seam charts of the design seams, and which have none."""
+    nom = rep.result.get("nominal")
+    if not isinstance(nom, dict):
+        return ""
+    lim = nom.get("max_deviation_mm")
+    charts, empty = design_deviation_charts(
+        design_seams(rep.result), float(lim) if isinstance(lim, int | float) else None
+    )
+    out = f'<div class="charts" id="design-charts">{"".join(charts)}</div>' if charts else ""
+    if empty:
+        out += (
+            '<p id="design-charts-none" class="ko">Nothing found on design seam(s) '
+            f"{esc(', '.join(empty))}: no deviation to plot.</p>"
+        )
+    return out
+
+
 def plots(rep: Report) -> Section | None:
     """Fit residual per seam, joint margins per seam, the process."""
     blocks = []
@@ -203,6 +229,9 @@ def plots(rep: Report) -> Section | None:
     fit = deviation_charts(rep.devs, rep.fit_tol_mm, gaps, _fit_titles(rep.result))
     if fit:
         blocks.append(("Fit along each seam", "".join(fit)))
+    design = _design_html(rep)
+    if design:
+        blocks.append(("Found seams against the design, along each design seam", design))
     margins = {}
     for spec in ((rep.result.get("recipe") or {}).get("params") or {}).get("check") or []:
         if isinstance(spec, dict) and spec.get("joint_margin_deg") is not None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from ._analysis import _TRAFFIC, _VIRIDIS
 from ._html import esc, num
-from ._scene import AIR_RGB, BEYOND_RGB, GAP_RGB, TOL_STOPS
+from ._scene import AIR_RGB, BEYOND_RGB, GAP_RGB, NOMINAL_RGB, TOL_STOPS, UNCOVERED_RGB
 from ._svg import SVG_CSS, nice_ticks
 
 
@@ -54,6 +54,8 @@ table.failures td:last-child,table.messages td,table.checks td:last-child{text-a
 table.failures td:nth-child(2),table.failures td:nth-child(4){text-align:left}
 tr.bad td{background:#fde7e6}tr.error td{background:#fde7e6}tr.warning td{background:#fef7e0}
 tr.total td{background:#f1f3f4}tr.nfp-row td{background:#fff4f3}
+.badge.mini{font-size:11px;padding:0 7px;border-radius:8px}
+#inspections a{color:#1a73e8;text-decoration:none}
 .ok{color:#1e8e3e;font-weight:600}.ko{color:#c5221f;font-weight:700}
 .crit{white-space:nowrap}
 .nfp-stamp{display:inline-block;border:2px solid #c5221f;color:#c5221f;font-weight:800;
@@ -70,6 +72,8 @@ iframe#viewer{width:100%;border:1px solid #ccc;background:#f5f5f5;display:block}
 .legend span.dot{display:inline-block;width:10px;height:10px;border-radius:5px}
 .legend span.sw{display:inline-block;width:14px;height:10px}
 .legend span.ln{display:inline-block;width:18px;height:3px}
+.legend span.dash{display:inline-block;width:20px;height:0;border-top:3px dashed #6b7078;
+margin-left:6px}
 .legend svg text{font:10px sans-serif;fill:#333}
 .charts{display:flex;flex-wrap:wrap}
 .proc td:first-child{font-family:ui-monospace,monospace}
@@ -145,11 +149,30 @@ def seam_legend(tol_mm: float) -> str:
     )
 
 
+def nominal_legend() -> str:
+    """The design seams' dashes: placed by ``tracker_from_part``, red where not found."""
+    return (
+        '<span class="item" id="nominal-legend">'
+        f'<span class="dash" style="border-color:{_rgb(NOMINAL_RGB)}"></span>design seam '
+        "(nominal, placed into the scan frame by tracker_from_part; its id in italics)"
+        f'<span class="dash" style="border-color:{_rgb(UNCOVERED_RGB)}"></span>'
+        "design seam not found there</span>"
+    )
+
+
 def view_legend(
-    top_mm: float | None, tol_mm: float, scale_mm: float, drawn: int, total: int
+    top_mm: float | None,
+    tol_mm: float,
+    scale_mm: float,
+    drawn: int,
+    total: int,
+    nominal: bool = False,
 ) -> str:
-    """Legend of the 3-D view: both colour scales, markers, lines, guides."""
+    """Legend of the 3-D view: both colour scales, the design seams (when drawn),
+    markers, lines, guides."""
     items = [seam_legend(tol_mm)]
+    if nominal:
+        items.append(nominal_legend())
     if top_mm is not None:
         items.append(height_legend(top_mm))
     marks = (

@@ -13,7 +13,12 @@ from ._analysis import FloatArray
 
 _CLIP_IDS = itertools.count()
 #: What a band kind means, for the legend.
-BAND_LEGEND = {"gap": "no scan data", "bad": "failing", "legacy": "no support points"}
+BAND_LEGEND = {
+    "gap": "no scan data",
+    "bad": "failing",
+    "legacy": "no support points",
+    "uncovered": "not found",
+}
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf")
 
 
@@ -46,6 +51,7 @@ class Chart:
         (optionally (y, label, css class): ``lim`` dashed, ``hard`` solid).
     xbands : legacy red x-intervals; bands : ``Band`` intervals with a meaning.
     y_range : fixed (y0, y1); None: fitted to the series and the hlines.
+    x_range : fixed (x0, x1); None: the series' finite stretch.
     notes : short texts under the title (e.g. a tolerance that lies off the chart).
     """
 
@@ -61,6 +67,7 @@ class Chart:
     bands: list[Band] = field(default_factory=list)
     y_range: tuple[float, float] | None = None
     notes: list[str] = field(default_factory=list)
+    x_range: tuple[float, float] | None = None
 
 
 def nice_ticks(lo: float, hi: float, n: int = 6) -> list[float]:
@@ -92,6 +99,8 @@ def _bounds(chart: Chart) -> tuple[float, float, float, float]:
         return 0.0, 1.0, 0.0, 1.0
     x0, x1 = float(xs.min()), float(xs.max())
     y0, y1 = float(ys.min()), float(ys.max())
+    if chart.x_range is not None:
+        x0, x1 = float(chart.x_range[0]), float(chart.x_range[1])
     if x1 <= x0:
         x0, x1 = x0 - 0.5, x1 + 0.5
     if chart.y_range is not None:
@@ -261,4 +270,5 @@ svg.chart .ll{font:10px sans-serif;fill:#d62728}
 svg.chart .nt{font:10px sans-serif;fill:#5f6368}
 svg.chart .band.legacy,svg.chart .band.bad{fill:#f4c7c3}
 svg.chart .band.gap{fill:#dadce0}
+svg.chart .band.uncovered{fill:#f4c7c3;stroke:#c5221f;stroke-width:.6;stroke-dasharray:3 2}
 """

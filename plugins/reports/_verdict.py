@@ -106,8 +106,9 @@ def cell_text(result: dict) -> str:
     return f'for cell <b id="cell-name">{esc(cell["name"])}</b>{robot}'
 
 
-def header_html(result: dict, state_path: Any, nav: str, badge: str) -> str:
-    """The page header: verdict, cell, run time, recipe and scan with their hashes, nav."""
+def header_html(result: dict, state_path: Any, nav: str, badge: str, extra: str = "") -> str:
+    """The page header: verdict, cell, run time, recipe and scan with their hashes,
+    ``extra`` (HTML, e.g. the inspection links), nav."""
     run, recipe, scan = (
         result.get("run") or {},
         result.get("recipe") or {},
@@ -125,7 +126,7 @@ def header_html(result: dict, state_path: Any, nav: str, badge: str) -> str:
         f'<header id="top"><div class="title">{badge}'
         f"<h1>QA report {esc(scan_name(result, state_path))}</h1>"
         f'<span class="cellline">{cell_text(result)}</span></div>'
-        f'<p class="meta" id="run-meta">{" · ".join(meta)}</p><nav>{nav}</nav></header>'
+        f'<p class="meta" id="run-meta">{" · ".join(meta)}</p>{extra}<nav>{nav}</nav></header>'
     )
 
 

@@ -24,6 +24,7 @@ LAYERS = {
     "cloud": ("scan points", True),
     "seams": ("seams", True),
     "labels": ("seam names", True),
+    "nominal": ("design seams (nominal)", True),
     "path": ("tool path", True),
     "air": ("approach / retract", True),
     "frames": ("tool frames", False),
@@ -43,6 +44,9 @@ overflow:hidden}
 padding:0 3px;border-radius:3px;transform-origin:0 0}
 #gk-labels .seam{background:rgba(255,255,255,.85);border:1px solid #1e8e3e;color:#0d5f26}
 #gk-labels .seam.bad{border-color:#c5221f;color:#a50e0e}
+#gk-labels .nominal{background:rgba(255,255,255,.75);border:1px dashed #5f6368;color:#3c4043;
+font-weight:500;font-style:italic}
+#gk-labels .nominal.bad{border-color:#c5221f;color:#c5221f;font-weight:700}
 #gk-labels .guide,#gk-labels .axis{color:#202124}
 #gk-labels .ax{color:#c5221f}#gk-labels .ay{color:#188038}#gk-labels .az{color:#1a4fd6}
 #gk-labels .base{color:#7b1fa2}
@@ -63,6 +67,8 @@ _JS = r"""
   v.scene_tree.find(["meshcat", "gluekit", "seams"]).object.traverse(function (o) {
     o.renderOrder = 10;
   });
+  var nominal = v.scene_tree.find(["meshcat", "gluekit", "nominal"]).object;
+  if (nominal) { nominal.traverse(function (o) { o.renderOrder = 11; }); }
   var root = v.scene_tree.find(["meshcat"]).object;
   function toWorld(p) {   /* meshcat's z-up frame (where the scene is drawn) → three's world */
     root.updateMatrixWorld(true);

@@ -6,7 +6,8 @@ the plan's report; the after-scan in 3-D coloured by bead area deviation (legend
 mm² with the tolerance); skin and wall legs, area and offset along each seam with
 their tolerance bands and the defect stretches shaded; the defects sorted by
 severity with their arc lengths and positions; the rework programs and their gate;
-registration, provenance, timings and messages. Self-contained, opens from
+registration, provenance, timings and messages. It also lists itself in the plan
+folder's ``inspections.js``, so the plan's report links back here. Self-contained, opens from
 ``file://`` (the 3-D scene is recorded by meshcat into the page, as in ``qa_html``).
 
 It reads inspections only (``extras["reads"]``: ``gluekit.inspection/1``), so
@@ -15,13 +16,23 @@ It reads inspections only (``extras["reads"]``: ``gluekit.inspection/1``), so
 
 from __future__ import annotations
 
+import datetime as dt
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from pydantic import Field
 
-from gluekit.api import InputError, Params, Plugin, RunContext, ScanState, StageError, write_text
+from gluekit.api import (
+    InputError,
+    Params,
+    Plugin,
+    RunContext,
+    ScanState,
+    StageError,
+    htmlkit,
+    write_text,
+)
 
 from . import _page as pg
 from ._inspection_scene import build as build_scene
@@ -336,11 +347,38 @@ def render_page(state: ScanState, p: InspectionHtmlParams, ctx: RunContext) -> s
     )
 
 
+def link_from_plan(res: dict[str, Any], page: Path, ctx: RunContext) -> None:
+    """Add this page to its plan folder's ``inspections.js`` so that the plan's report
+    links here (``gluekit.htmlkit.record_inspection``); a warning when it cannot."""
+    plan = (res.get("plan") or {}).get("path")
+    if not plan:
+        return
+    folder = Path(str(plan)).parent
+    defects = sum(len(s.get("defects") or []) for s in res.get("seams") or [])
+    entry = {
+        "status": res.get("status"),
+        "after_scan": Path(str((res.get("after_scan") or {}).get("path") or "")).name,
+        "inspected_utc": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "defects": defects,
+        "plan_sha256": (res.get("plan") or {}).get("sha256"),
+    }
+    try:
+        htmlkit.record_inspection(folder, page, entry)
+    except OSError as err:
+        ctx.warn(
+            f"inspection_html: the plan's report will not link to this page: cannot write "
+            f"{folder / htmlkit.INSPECTIONS_JS}: {err.strerror or err}"
+        )
+
+
 def run(state: ScanState, params: InspectionHtmlParams, ctx: RunContext) -> list[str]:
-    """Write ``inspection.html`` into ``ctx.out_dir``; return ``["inspection.html"]``."""
+    """Write ``inspection.html`` into ``ctx.out_dir`` and list it in the plan folder's
+    ``inspections.js``; return ``["inspection.html"]``."""
     if ctx.out_dir is None:
         raise InputError(f"inspection_html: no output folder for {state.scan_path!s}")
-    write_text(Path(ctx.out_dir) / "inspection.html", render_page(state, params, ctx))
+    page = Path(ctx.out_dir) / "inspection.html"
+    write_text(page, render_page(state, params, ctx))
+    link_from_plan(state.result or {}, page, ctx)
     return ["inspection.html"]
 
 

@@ -10,10 +10,15 @@ ones stamped so), plots (fit against its tolerance, one joint-margin chart per s
 the process) and a traceability appendix. It opens from ``file://`` with no network
 and no server; it prints on a few A4 pages. What each part shows and why:
 ``docs/report.md``.
+
+The bead inspections of the plan link here from their pages; the header links to them
+once they exist: the page loads ``inspections.js`` from its folder, which it writes
+empty and each inspection page fills in (``gluekit.htmlkit``: ``record_inspection``).
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Literal
 
@@ -77,7 +82,39 @@ _PAGE_JS = """
   function hdr() {
     document.documentElement.style.setProperty("--hdr", top.offsetHeight + "px");
   }
-  hdr(); window.addEventListener("resize", hdr);
+  function inspections() {   /* inspections.js (beside this page) lists this plan's */
+    var list = window.gluekitInspections, box = document.getElementById("inspections");
+    if (!box || !Array.isArray(list)) { return; }
+    var ok = list.filter(function (e) {
+      return e && typeof e.href === "string" && e.href &&
+        !/^[A-Za-z][A-Za-z0-9+.-]*:|^[\\/\\\\]|\\\\/.test(e.href);
+    });
+    if (!ok.length) { return; }
+    var head = ok.length > 1 ? "Bead inspections: " : "Bead inspection: ";
+    box.appendChild(document.createTextNode(head));
+    ok.forEach(function (e, i) {
+      var a = document.createElement("a"), b = document.createElement("span");
+      var status = String(e.status || "unknown");
+      a.href = e.href; a.className = "inspection"; a.setAttribute("data-status", status);
+      b.className = "badge mini"; b.textContent = status.toUpperCase();
+      b.style.background = GK_STATUS[status] || "#5f6368";
+      var what = [e.after_scan || "after-scan"];
+      if (typeof e.defects === "number") {
+        what.push(e.defects + " defect" + (e.defects === 1 ? "" : "s"));
+      }
+      if (e.inspected_utc) {
+        what.push(String(e.inspected_utc).replace("T", " ").slice(0, 16) + " UTC");
+      }
+      a.appendChild(b); a.appendChild(document.createTextNode(" " + what.join(", ")));
+      if (i) { box.appendChild(document.createTextNode(" · ")); }
+      box.appendChild(a);
+    });
+    var nav = top.querySelector("nav"), n = document.createElement("a");
+    n.href = ok[ok.length - 1].href; n.id = "nav-inspection"; n.textContent = "inspection";
+    nav.appendChild(n);
+    box.hidden = false;
+  }
+  inspections(); hdr(); window.addEventListener("resize", hdr);
   window.addEventListener("message", function (e) {
     var f = document.getElementById("viewer"), img = document.getElementById("view-snapshot");
     if (!f || !img || e.source !== f.contentWindow || !e.data) { return; }
@@ -155,12 +192,15 @@ def render_page(rep: Report, sections: list[Section]) -> str:
     )
     name = scan_name(result, rep.state.scan_path)
     badge = htmlkit.badge(status, element_id="status-badge")
+    links = '<p class="meta" id="inspections" hidden></p>'
+    colours = json.dumps(htmlkit.STATUS_COLOURS)
     return (
         '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
         f"<title>QA {esc(name)}: {esc(status)}</title>"
         f"<style>{CSS}</style></head><body>"
-        f"{header_html(result, rep.state.scan_path, nav, badge)}"
-        f"<main>{body}</main><script>{_PAGE_JS}</script></body></html>"
+        f"{header_html(result, rep.state.scan_path, nav, badge, links)}"
+        f'<main>{body}</main><script src="{htmlkit.INSPECTIONS_JS}"></script>'
+        f"<script>var GK_STATUS = {colours};{_PAGE_JS}</script></body></html>"
     )
 
 
@@ -172,12 +212,14 @@ def render_report(state: ScanState, params: QaHtmlParams, ctx: RunContext) -> st
 
 
 def run(state: ScanState, params: QaHtmlParams, ctx: RunContext) -> list[str]:
-    """Write ``report.html`` into ``ctx.out_dir``; return ``["report.html"]``."""
+    """Write ``report.html`` and (when absent) an empty ``inspections.js`` into
+    ``ctx.out_dir``; return both names."""
     if ctx.out_dir is None:
         raise InputError(f"qa_html: no output folder for scan {state.scan_path!s}")
     html = render_report(state, params, ctx)
     write_text(Path(ctx.out_dir) / "report.html", html)
-    return ["report.html"]
+    htmlkit.ensure_inspections(Path(ctx.out_dir))
+    return ["report.html", htmlkit.INSPECTIONS_JS]
 
 
 plugin = Plugin(

@@ -403,3 +403,64 @@ def make_result(state: ScanState, status: str, limits: SeamAcceptance | None = N
         "retry": False,
     }
     return dump(ScanResult.model_validate(result))
+
+
+#: The design seam that the synthetic panel lacks (on the skin at this y, panel frame).
+MISSING_Y_MM = 60.0
+
+
+def design_layout(
+    state: ScanState, offset_mm: float = 0.8, max_deviation_mm: float | None = 2.0
+) -> dict:
+    """A ``nominal`` section for ``state`` as the run would place it (scan frame): the two
+    found seams' design places ``offset_mm`` beside them, the left one covered only on
+    its first 300 mm (partly found), and a third design seam, ``N-missing``, at y =
+    ``MISSING_Y_MM`` that the scan lacks. Deviations grow linearly along the right one
+    to 1.5 × ``offset_mm`` (a known truth for the plots)."""
+    s = np.arange(0.0, LENGTH_MM + 1e-9, 5.0)
+    side = np.array([0.0, 1.0, 0.0])
+    seams = []
+    for sid, y, dev, cover in (
+        ("N-left", WEB_Y_MM[0], np.full(s.size, offset_mm), s <= 300.0),
+        ("N-right", WEB_Y_MM[1], offset_mm * (1.0 + 0.5 * s / LENGTH_MM), np.ones(s.size, bool)),
+        ("N-missing", MISSING_Y_MM, np.full(s.size, np.nan), np.zeros(s.size, bool)),
+    ):
+        pts = np.stack([s, np.full(s.size, y), np.zeros(s.size)], axis=1) + offset_mm * side
+        dev = np.where(cover, dev, np.nan)
+        found = np.isfinite(dev)
+        verdict = "missing" if not found.any() else ("partial" if not found.all() else "found")
+        seams.append(
+            {
+                "id": sid,
+                "found_ids": [] if verdict == "missing" else [f"s00-{sid[2:]}-web"],
+                "length_mm": LENGTH_MM,
+                "coverage": float(found.mean()),
+                "deviation_mean_mm": float(np.nanmean(dev)) if found.any() else None,
+                "deviation_max_mm": float(np.nanmax(dev)) if found.any() else None,
+                "second_look": False,
+                "verdict": verdict,
+                "s_mm": s.tolist(),
+                "points": apply_transform(SCAN_FROM_PANEL, pts).tolist(),
+                "deviation_along_mm": [None if not np.isfinite(v) else float(v) for v in dev],
+            }
+        )
+    return {
+        "file": "/plant/designs/hat.nominal.csv",
+        "sha256": "ee" * 32,
+        "frame": "part",
+        "placed_frame": "scan",
+        "tracker_from_part": SCAN_FROM_PANEL.tolist(),
+        "registration": "given",
+        "registration_rms_mm": offset_mm,
+        "match_mm": 15.0,
+        "min_coverage": 0.98,
+        "max_deviation_mm": max_deviation_mm,
+        "unexpected_policy": "warn",
+        "seams": seams,
+        "missing": ["N-left", "N-missing"],
+        "unexpected": [],
+        "reasons": [
+            "nominal seam N-left partly found: coverage 0.75 < 0.98",
+            "nominal seam N-missing missing: coverage 0.00 < 0.98",
+        ],
+    }

@@ -25,7 +25,7 @@ from gluekit.batch.index_page import panel_history, render_index, title, write_i
 
 def _write(state: ScanState, calib: dict, out: Path, **params) -> str:
     ctx = RunContext(scan_path=state.scan_path, out_dir=out, calibration=calib)
-    assert plugin.run(state, plugin.params(**params), ctx) == ["report.html"]
+    assert plugin.run(state, plugin.params(**params), ctx) == ["report.html", "inspections.js"]
     return (out / "report.html").read_text(encoding="utf-8")
 
 

@@ -16,7 +16,7 @@ from gluekit.result import ScanResult, validate_result
 
 def _write(state, calib, out: Path) -> str:
     ctx = RunContext(scan_path=state.scan_path, out_dir=out, calibration=calib)
-    assert plugin.run(state, plugin.params(show_3d=False), ctx) == ["report.html"]
+    assert plugin.run(state, plugin.params(show_3d=False), ctx) == ["report.html", "inspections.js"]
     return (out / "report.html").read_text(encoding="utf-8")
 
 
@@ -75,10 +75,10 @@ def test_nominal_section_shows_every_design_seam_and_holds_with_its_reason(
     assert "Placed by registration on the found seams (RMS 0.31 mm)." in body
     assert "at least 90 % of its length found, within 5 mm" in body
     rows = re.findall(r"<tr( class=\"bad\")?><td><span class=\"sid\">(.*?)</span>", body)
-    assert rows == [
-        ("", "s00-left-web"),
+    assert rows == [  # what holds the scan first: missing, then off its place, then found
+        (' class="bad"', htmllib.escape("s01-<left>-web")),
         (' class="bad"', "s00-right-web"),
-        *[(' class="bad"', htmllib.escape("s01-<left>-web"))],
+        ("", "s00-left-web"),
     ]
     assert '<span class="ko">3.10</span>' in body  # beyond max_deviation_mm
     assert '<span class="ko">0 %</span>' in body  # below min_coverage
