@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _browser import BROWSER_MARKS, browser_session, open_page
-from _report_synth import FAILING_LIMITS, make_state
+from _report_synth import FAILING_LIMITS, design_layout, make_state
 from gluekit_plugins.reports._scene import BACKGROUND_RGB
 from gluekit_plugins.reports.qa_html import plugin
 
@@ -375,5 +375,43 @@ def test_index_trend_counts_equal_the_ledgers(browser, tmp_path) -> None:
     assert title.startswith("gluekit batch 2026-12-16 · cell fanuc-m900ia (FANUC M-900iA/260L)")
     href = page.locator("#scans a.scan").first.get_attribute("href")
     assert href.endswith("/report.html")
+    assert errors == []
+    page.close()
+
+
+def _red_fraction(png: bytes) -> float:
+    """Share of strongly red pixels (the missing design seam's dashes, red labels)."""
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=int)
+    return float(((img[..., 0] > 170) & (img[..., 1] < 90) & (img[..., 2] < 90)).mean())
+
+
+def test_design_seams_layer_shows_the_missing_one_red_and_toggles(browser, tmp_path) -> None:
+    state, calib = make_state("released", n_points=20_000, scan_path="nominal.ply")
+    state.result["nominal"] = design_layout(state)
+    out = tmp_path / "nominal"
+    ctx = RunContext(scan_path=state.scan_path, out_dir=out, calibration=calib)
+    plugin.run(state, plugin.params(max_points=20_000), ctx)
+    errors: list[str] = []
+    page = _open(browser, out / "report.html", errors)
+    red_on = _red_fraction(_snapshot_png(page))
+    frame = page.frame_locator("#viewer")
+    missing = frame.locator("#gk-labels span.nominal.bad", has_text="N-missing")
+    assert missing.is_visible()
+    assert missing.evaluate("e => getComputedStyle(e).color") == "rgb(197, 34, 31)"
+    found = frame.locator("#gk-labels span.nominal:not(.bad)", has_text="N-right")
+    assert found.is_visible() and found.evaluate("e => getComputedStyle(e).fontStyle") == "italic"
+    assert page.locator("#nominal-legend").is_visible()
+    toggle = frame.locator('input[data-layer="nominal"]')
+    assert toggle.is_checked()
+    assert frame.locator("#gk-layers label", has=toggle).inner_text().strip() == (
+        "design seams (nominal)"
+    )
+    page.evaluate("document.getElementById('view-snapshot').removeAttribute('data-ready')")
+    toggle.uncheck()
+    red_off = _red_fraction(_snapshot_png(page))
+    assert red_on > 2e-4 and red_off < 0.5 * red_on, (red_on, red_off)
+    assert missing.is_hidden() and found.is_hidden()
     assert errors == []
     page.close()

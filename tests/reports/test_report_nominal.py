@@ -90,7 +90,7 @@ def test_design_seams_are_dashed_on_their_place_grey_where_found_red_where_not()
         y_panel = apply_transform(panel_from_scan, y[None])[0, 1]
         off = np.hypot(local[:, 1] - y_panel, local[:, 2])
         assert np.all(np.abs(off - thin) < 0.01), (seam.id, off.min(), off.max())
-        assert -0.01 <= local[:, 0].min() and local[:, 0].max() <= LENGTH_MM + 0.01
+        assert local[:, 0].min() >= -0.01 and local[:, 0].max() <= LENGTH_MM + 0.01
         # dashed: along x, a dash of DASH_RADII radii then a gap of GAP_RADII radii
         xs = np.unique(np.round(local[:, 0], 3))
         steps = np.diff(xs)
