@@ -413,5 +413,8 @@ def test_design_seams_layer_shows_the_missing_one_red_and_toggles(browser, tmp_p
     red_off = _red_fraction(_snapshot_png(page))
     assert red_on > 2e-4 and red_off < 0.5 * red_on, (red_on, red_off)
     assert missing.is_hidden() and found.is_hidden()
+    page.emulate_media(media="print")  # the design table and plots keep the print short
+    pdf = page.pdf(format="A4", print_background=True)
+    assert 1 <= len(re.findall(rb"/Type\s*/Page[^s]", pdf)) <= 4
     assert errors == []
     page.close()
