@@ -313,7 +313,7 @@ svg.spark .tol{stroke:#c5221f;stroke-dasharray:4 3}svg.spark .tl{font:9px sans-s
 fill:#c5221f;text-anchor:end}
 svg.spark.flow .ok{fill:#e6f4ea}svg.spark.flow .plan{stroke:#5f6368;stroke-dasharray:3 2}
 svg.spark.flow .tl{fill:#5f6368}#flow td.suggest{color:#e37400;font-weight:700}
-.fv{white-space:nowrap;font-size:12px}
+.fv{white-space:nowrap;font-size:12px}#flow td:first-child{white-space:nowrap}
 @media print{th{cursor:auto}body{margin:8mm}}
 """
 
