@@ -29,11 +29,13 @@ from gluekit_plugins.reports._viewer import static_view
 from gluekit_plugins.reports.qa_html import plugin
 
 from gluekit.api import RunContext, apply_transform, invert_transform
+from gluekit.result import validate_result
 
 
 def _state(**kw):
     state, calib = make_state("released", n_points=4000, scan_path="nom.ply")
     state.result["nominal"] = design_layout(state, **kw)
+    assert validate_result(state.result) == []  # exactly what result.json may hold
     return state, calib
 
 
