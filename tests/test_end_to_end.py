@@ -1,8 +1,9 @@
 """The demo's job end to end: the sample panels through their recipes with each sample cell.
 
-Checks what a user relies on: every sample is released, the programs exist and name the
-cell's post, and the seams in result.json lie on the simulator's truth corners (scan
-frame) within the tolerance the bead needs.
+Checks what a user relies on: z-flat is released and every other sample is held only for
+a fault its truth shows (t-double was built without a stringer its design has), the
+programs exist and name the cell's post, and the seams in result.json lie on the
+simulator's truth corners (scan frame) within the tolerance the bead needs.
 """
 
 from __future__ import annotations
@@ -47,10 +48,15 @@ def truth_points(scan_id: str) -> np.ndarray:
 
 def assert_truly_short(scan_id: str, reason: str, seams: list[dict]) -> None:
     """A design seam said missing really is: its true corner (the simulator's truth, whose
-    ids are the design's) is less than the recipe's 0.98 found within 0.5 mm."""
+    ids are the design's) is less than the recipe's 0.98 found within 0.5 mm, or the panel
+    was built without it (the truth's ``nominal.missing``) and nothing of it was found."""
     seam_id = reason.split()[2]
     stem = scan_id.removesuffix("_bag2")
     truth = json.loads((PANELS / f"{stem}.truth.json").read_text())
+    if seam_id not in {t["id"] for t in truth["seams"]}:
+        assert seam_id in truth["nominal"]["missing"], (scan_id, reason)
+        assert "coverage 0.00 < 0.98" in reason and "(found" not in reason, (scan_id, reason)
+        return
     true = densify(np.asarray(next(t["points"] for t in truth["seams"] if t["id"] == seam_id)))
     found = np.vstack([np.asarray(s["points"]) for s in seams])
     recall = float(np.mean(cKDTree(found).query(true)[0] < 0.5))
@@ -96,6 +102,25 @@ def test_every_sample_passes_its_checks_and_is_held_only_for_real_seam_faults(ba
     # z-flat is scanned end to end on every corner: it must go through. The others are held
     # where the extractor truly leaves part of a design seam unfound (checked above).
     assert rows["z-flat"]["status"] == "released", rows["z-flat"]["reasons"]
+
+
+def test_the_panel_built_without_a_stringer_is_held_naming_its_seams(batch) -> None:
+    """t-double's design has two stringers, the panel one (the spec's s01 ``present:
+    false``): the scan is held for each of the missing stringer's seams, and for nothing
+    else; its program seals only the built stringer's seams."""
+    _, _, summary = batch
+    row = next(r for r in summary.rows if r["scan_id"] == "t-double")
+    truth = json.loads((PANELS / "t-double.truth.json").read_text())
+    missing = truth["nominal"]["missing"]
+    assert sorted(missing) == ["s01-left-step", "s01-right-step"]
+    assert row["status"] == "held"
+    assert sorted(row["reasons"]) == sorted(
+        f"nominal seam {sid} missing: coverage 0.00 < 0.98" for sid in missing
+    )
+    assert sorted(row["nominal"]["missing"]) == sorted(missing)
+    verdicts = {s["id"]: (s["verdict"], s["found_ids"]) for s in row["nominal"]["seams"]}
+    assert {sid: verdicts[sid] for sid in missing} == {sid: ("missing", []) for sid in missing}
+    assert sorted(s["id"] for s in row["seams"]) == sorted(t["id"] for t in truth["seams"])
 
 
 def test_programs_and_reports_written(batch) -> None:
