@@ -5,7 +5,7 @@ Plugins import nothing else from gluekit, so the core can change inside.
 
 from gluekit import htmlkit
 from gluekit.atomic import open_atomic, write_bytes, write_text
-from gluekit.calibration import calibration_transform
+from gluekit.calibration import calibration_transform, fixture_placement, read_placement_file
 from gluekit.errors import InputError, PluginError, RecipeError, StageError
 from gluekit.grid import group_means, voxel_firsts, voxel_groups
 from gluekit.parts import bead_indices, cut_part, part_span
@@ -102,6 +102,7 @@ __all__ = [
     "check_rigid",
     "cut_part",
     "fanuc_wpr_deg_from_rotation",
+    "fixture_placement",
     "frozen_array",
     "group_means",
     "htmlkit",
@@ -111,6 +112,7 @@ __all__ = [
     "make_transform",
     "open_atomic",
     "part_span",
+    "read_placement_file",
     "rotation_about",
     "rotation_angle_deg",
     "rotation_from_abb_quaternion",

@@ -3,7 +3,9 @@
 A calibration file (written by ``gluekit calibrate``, see docs/architecture.md) holds
 one rigid 4×4 (mm) under its ``kind`` — ``flange_from_tcp`` (4-point TCP) or
 ``robot_from_tracker`` (nozzle scans + SVD) — with the residual of every input pose
-(``residuals_mm``), their RMS (``rms_mm``) and the date it was made.
+(``residuals_mm``), their RMS (``rms_mm``) and the date it was made. A *placement*
+file (``tracker_from_part``: where the fixture holds the part, measured with tooling
+balls) holds only its rigid 4×4 (``read_placement_file``).
 
 Why limits here and not only in ``gluekit calibrate``: a file can be edited, copied
 from another cell or made by an older version; the cell loader judges every file it
@@ -25,9 +27,14 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from gluekit.errors import RecipeError
 from gluekit.transforms import check_rigid
-from gluekit.yamlpos import load_yaml_data
+from gluekit.yamlpos import load_yaml, load_yaml_data
 
 KINDS = ("flange_from_tcp", "robot_from_tracker")
+#: Placement files: a rigid 4×4 measured on the fixture (tooling balls), not solved by
+#: ``gluekit calibrate``: no residuals to judge, only rigidity (``read_placement_file``).
+PLACEMENT_KINDS = ("tracker_from_part",)
+#: A placement's rotation must be orthonormal within this (then it is re-orthonormalised).
+PLACEMENT_RIGID_TOL = 1e-5
 
 
 class CalibrationLimits(BaseModel):
@@ -124,6 +131,83 @@ def read_calibration_file(path: Path, kind: str, sha256: str = "") -> Calibratio
     except (TypeError, ValueError) as err:
         raise ValueError(f"residuals_mm: expected numbers ({err})") from err
     return CalibrationFile(kind, path, matrix, float(rms), res, _date(data.get("date")), sha256)
+
+
+def read_placement_file(path: Path, key: str = "tracker_from_part") -> np.ndarray:
+    """A fixture placement file's rigid 4×4 (mm); ``ValueError('FILE:LINE: why')`` if bad.
+
+    ``{gluekit: 1, kind: KEY, KEY: [[...4 rows...]]}`` (``tracker_from_part``: part
+    frame → tracker frame). Other keys (``rms_mm``, ``date``, ``inputs``, ...) are the
+    file's author's and ignored; ``valid: false`` is refused. The rotation must be
+    orthonormal within ``PLACEMENT_RIGID_TOL``; it is returned re-orthonormalised.
+    Read with the bounded YAML loader (size, depth and alias limits).
+    """
+    path = Path(path)
+    try:
+        data, marks = load_yaml(path)
+    except RecipeError as err:
+        first = err.problems[0] if err.problems else None
+        if first is None or not first.line:
+            text = first.text if first is not None else str(err)
+            raise ValueError(f"{path}: cannot read the {key} file: {text}") from None
+        raise ValueError(f"{path}:{first.line}: {first.text}") from None
+
+    def line_of(name: str) -> int:
+        return marks.at((name,))[0]
+
+    if not isinstance(data, dict) or key not in data:
+        raise ValueError(f"{path}:1: expected key {key!r} holding a rigid 4x4 matrix (mm)")
+    if data.get("kind", key) != key:
+        raise ValueError(f"{path}:{line_of('kind')}: kind is {data['kind']!r}, expected {key!r}")
+    if data.get("valid") is False:
+        raise ValueError(f"{path}:{line_of('valid')}: marked invalid (valid: false)")
+    try:
+        mat = np.asarray(data[key], dtype=float)
+        if not np.all(np.isfinite(mat)):
+            raise ValueError(f"{key}: every value must be a finite number")
+        mat = check_rigid(mat, key, tol=PLACEMENT_RIGID_TOL)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}:{line_of(key)}: {err}") from None
+    u, _, vt = np.linalg.svd(mat[:3, :3])
+    out = mat.copy()
+    out[:3, :3] = u @ vt
+    return out
+
+
+#: Where a recipe's ``nominal:`` placement comes from (``fixture_placement``).
+PLACEMENT_SOURCES = ("recipe", "cell", "auto")
+
+
+def fixture_placement(
+    choice: str | None, recipe_file: np.ndarray | None, cell: np.ndarray | None
+) -> tuple[np.ndarray | None, str, str]:
+    """Which ``tracker_from_part`` a recipe's ``nominal:`` uses: (4×4 or None, source, why).
+
+    ``choice`` is the recipe's ``nominal.tracker_from_part`` (None: left out),
+    ``recipe_file`` the matrix of the file it names, ``cell`` the cell's
+    ``calibration.tracker_from_part``. Precedence:
+
+    1. a file in the recipe → it (``recipe``); the cell's is not used;
+    2. ``auto`` → no matrix (``auto``: registered from the found seams), even when the
+       cell gives one;
+    3. ``cell`` → the cell's (``cell``); without one: no matrix and ``why`` says so
+       (the scan is held, ``gluekit check --cell`` and ``gluekit scanpath`` refuse);
+    4. left out → the cell's when it gives one (``cell``), else ``auto``.
+    """
+    if recipe_file is not None:
+        return recipe_file, "recipe", ""
+    word = (choice or "").strip()
+    if word == "auto":
+        return None, "auto", ""
+    if cell is not None:
+        return check_rigid(np.asarray(cell, dtype=float), "tracker_from_part", 1e-5), "cell", ""
+    if word == "cell":
+        why = (
+            "nominal.tracker_from_part is `cell`, but the cell gives no "
+            "calibration.tracker_from_part (the fixture's placement): nothing placed"
+        )
+        return None, "cell", why
+    return None, "auto", ""
 
 
 def judge(

@@ -31,12 +31,13 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 from gluekit import __version__
-from gluekit.calibration import calibration_age_days
+from gluekit.calibration import PLACEMENT_KINDS, calibration_age_days, fixture_placement
 from gluekit.errors import GluekitError, Problem, RecipeError
 from gluekit.plugin import Plugin, field_bounds, field_type_name
 from gluekit.recipe import Cell, Recipe, file_kind, load_cell, load_recipe
 from gluekit.registry import get_registry
 from gluekit.trust import Trust, is_under
+from gluekit.yamlpos import load_yaml_raw
 
 EXIT_OK, EXIT_HELD, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 COMMAND_GROUP = "gluekit.commands"
@@ -227,6 +228,7 @@ def _unchecked(items: tuple[str, ...]) -> str:
 def cmd_check(args: argparse.Namespace) -> int:
     trust = Trust(load=args.load_plugins)
     problems: list[str] = []
+    cell: Cell | None = None
     if args.cell:  # first: its plugin folders may serve the recipes
         try:
             cell = load_cell(args.cell, trust=trust)
@@ -241,8 +243,9 @@ def cmd_check(args: argparse.Namespace) -> int:
             OUT.say(f"ok: {path}{_unchecked(recipe.unchecked)}")
             for note in recipe.deprecated:
                 OUT.say(f"    note: {note}")
-            for line in _nominal_lines(recipe):
+            for line in _nominal_lines(recipe, cell):
                 OUT.say(f"    {line}")
+            problems += [str(p) for p in _placement_problems(recipe, cell)]
         except RecipeError as err:
             problems += [str(p) for p in err.problems]
     for line in problems:
@@ -250,7 +253,21 @@ def cmd_check(args: argparse.Namespace) -> int:
     return EXIT_USAGE if problems else EXIT_OK
 
 
-def _nominal_lines(recipe: Recipe) -> list[str]:
+def _placement_of(recipe: Recipe, cell: Cell | None) -> tuple[str, str, str]:
+    """(recipe's word or file, source ``recipe|cell|auto``, why nothing is placed).
+
+    ``fixture_placement``'s precedence; without ``--cell`` the cell is unknown, so a
+    recipe that says ``cell`` or leaves the key out is reported as such.
+    """
+    p = recipe.nominal.params  # type: ignore[union-attr]
+    word = getattr(p, "tracker_from_part", None)
+    given = getattr(p, "given_tracker_from_part", None)
+    from_cell = cell.calibration.get("tracker_from_part") if cell is not None else None
+    _, source, why = fixture_placement(word, given, from_cell)
+    return ("(left out)" if word is None else str(word).strip()), source, why
+
+
+def _nominal_lines(recipe: Recipe, cell: Cell | None = None) -> list[str]:
     """What ``check`` says of a recipe's ``nominal:``: the design, the placement, and why
     ``auto`` would refuse every scan of it (the plugin's ``extras["symmetry"]``)."""
     spec = recipe.nominal
@@ -258,17 +275,39 @@ def _nominal_lines(recipe: Recipe) -> list[str]:
         return []
     p = spec.params
     layout = getattr(p, "layout", None)
-    where = getattr(p, "tracker_from_part", "auto")
+    word, source, _ = _placement_of(recipe, cell)
+    from_cell = "the cell's calibration.tracker_from_part"
+    unknown = cell is None and word in ("cell", "(left out)")
+    if source == "recipe":
+        where = word
+    elif unknown:
+        where = f"{from_cell} (give --cell)" if word == "cell" else f"{from_cell}, else auto"
+    else:
+        where = from_cell if source == "cell" else "auto"
     lines = []
     if layout is not None:
         lines.append(
             f"nominal: {len(layout.seams)} design seams ({Path(layout.file).name}), "
-            f"placement {'auto' if where.strip() == 'auto' else where}"
+            f"placement {where}"
         )
+    if word == "auto" and cell is not None and "tracker_from_part" in cell.calibration:
+        lines.append(f"note: tracker_from_part: auto: {from_cell} is not used")
     symmetry = get_registry().get(spec.kind, spec.plugin).extras.get("symmetry")
-    if where.strip() == "auto" and callable(symmetry) and (why := symmetry(p)):
-        lines.append(f"warning: tracker_from_part: auto will refuse every scan: {why}")
+    if source == "auto" and word != "cell" and callable(symmetry) and (why := symmetry(p)):
+        lead = f"without {from_cell}, " if unknown else ""
+        lines.append(f"warning: tracker_from_part: {lead}auto will refuse every scan: {why}")
     return lines
+
+
+def _placement_problems(recipe: Recipe, cell: Cell | None) -> list[Problem]:
+    """A recipe whose ``nominal.tracker_from_part: cell`` the given cell cannot serve."""
+    if recipe.nominal is None or cell is None:
+        return []
+    _, _, why = _placement_of(recipe, cell)
+    if not why:
+        return []
+    _, marks, _ = load_yaml_raw(recipe.path)
+    return [marks.problem(("nominal", "tracker_from_part"), f"{why} (cell {cell.path})")]
 
 
 def _calibration_lines(cell: Cell) -> list[str]:
@@ -277,6 +316,9 @@ def _calibration_lines(cell: Cell) -> list[str]:
         return ["calibration: none (identity on purpose)"]
     lines = []
     for kind, meta in (cell.calibration.get("meta") or {}).items():
+        if kind in PLACEMENT_KINDS:
+            lines.append(f"{kind}: the fixture's placement, rigid ({Path(meta['path']).name})")
+            continue
         age = calibration_age_days(meta.get("date"))
         when = f", {age:.0f} days old" if age is not None else ""
         lines.append(

@@ -37,7 +37,13 @@ import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from gluekit.acceptance import SeamAcceptance
-from gluekit.calibration import CalibrationLimits, judge, read_calibration_file
+from gluekit.calibration import (
+    PLACEMENT_KINDS,
+    CalibrationLimits,
+    judge,
+    read_calibration_file,
+    read_placement_file,
+)
 from gluekit.errors import InputError, PluginError, Problem, RecipeError, excerpt
 from gluekit.layout import (
     STATION_OVERLAP_MM,
@@ -150,8 +156,12 @@ class Cell:
 
     ``calibration`` maps ``robot_from_tracker``/``flange_from_tcp`` to 4×4 (mm) arrays,
     plus ``meta`` (per file: path, sha256, rms_mm, residuals, date); every file in it is
-    within ``calibration_limits``. ``calibration_none`` is the cell's ``calibration: none``:
-    identity on purpose (scans already in the robot frame, TCP at the flange).
+    within ``calibration_limits``. It may also hold ``tracker_from_part``, the fixture's
+    placement of the part in the tracker frame (a rigid ``kind: tracker_from_part``
+    file, no residuals: meta path and sha256), which a recipe's ``nominal:`` uses when
+    it says ``tracker_from_part: cell`` or leaves the key out (docs/nominal.md).
+    ``calibration_none`` is the cell's ``calibration: none``: identity on purpose
+    (scans already in the robot frame, TCP at the flange).
     ``stations``: the robot's base positions, each with its own ``robot_from_tracker``
     (``calibration["robot_from_tracker"]`` is then the first station's, the seam-naming
     datum; ``meta`` lists each station's file as ``robot_from_tracker[<name>]``);
@@ -475,7 +485,7 @@ def _calibration(
             f"purpose), got {excerpt(repr(raw))}",
         )
         return {}, False, limits
-    chk.keys(raw, (*CALIBRATION_KEYS, "limits"), ("calibration",))
+    chk.keys(raw, (*CALIBRATION_KEYS, *PLACEMENT_KINDS, "limits"), ("calibration",))
     if raw.get("limits") is not None:
         try:
             limits = CalibrationLimits.model_validate(raw["limits"])
@@ -489,7 +499,37 @@ def _calibration(
             if found is not None:
                 calib[key] = found[0]
                 calib.setdefault("meta", {})[key] = found[1]
+    for key in PLACEMENT_KINDS:
+        if raw.get(key):
+            file = (base / str(raw[key])).resolve()
+            placed = _placement_file(file, key, chk, ("calibration", key))
+            if placed is not None:
+                calib[key] = placed[0]
+                calib.setdefault("meta", {})[key] = placed[1]
     return calib, False, limits
+
+
+def _placement_file(
+    path: Path, key: str, chk: _Checker, where: KeyPath
+) -> tuple[np.ndarray, dict[str, Any]] | None:
+    """The rigid 4×4 of a fixture placement file (``tracker_from_part``) and its metadata.
+
+    Not a ``gluekit calibrate`` file: measured on the fixture, it has no residuals for
+    the cell's limits to judge; it must be rigid (``read_placement_file``).
+    """
+    if not path.is_file():
+        chk.add(where, f"placement file {str(path)!r} not found")
+        return None
+    try:
+        sha = sha256_file(path)
+        matrix = read_placement_file(path, key)
+    except (OSError, InputError) as err:
+        chk.add(where, f"placement file {str(path)!r} cannot be read: {err}")
+        return None
+    except ValueError as err:
+        chk.add(where, f"placement file: {err}")
+        return None
+    return matrix, {"path": str(path), "sha256": sha}
 
 
 def _check_urdf(urdf: Path, chk: _Checker) -> None:

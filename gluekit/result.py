@@ -15,7 +15,9 @@ curve. Key order on disk is the models' field order.
 
 Additions within ``gluekit.result/1`` (a reader of older results needs nothing
 new; a strict reader of the models before them rejects the new keys): ``nominal``
-(issue 15, the design comparison, None when the recipe has no ``nominal:``).
+(issue 15, the design comparison, None when the recipe has no ``nominal:``);
+``nominal.placement`` (where its ``tracker_from_part`` came from: recipe, cell or
+auto; a cell's ``calibration.tracker_from_part`` is listed under ``calibration``).
 
 Why pydantic here too: the same library validates recipes, so one vocabulary of
 typed fields, bounds and one-line docs serves both, and the JSON Schema for the
@@ -334,6 +336,11 @@ class NominalInfo(_Model):
     registration: Literal["given", "auto"] = Field(
         description="`given` (a fixture placement file or the cell's) or `auto` (registered "
         "from the found seams)."
+    )
+    placement: Literal["recipe", "cell", "auto"] | None = Field(
+        None,
+        description="Where `tracker_from_part` came from: the recipe's file, the cell's "
+        "`calibration.tracker_from_part`, or `auto` (None: not said).",
     )
     registration_rms_mm: float | None = Field(
         description="RMS distance of the matched found seams from the placed design."

@@ -311,6 +311,7 @@ def nominal_entry(report: NominalReport | None, spec: StageSpec | None) -> Nomin
         sha256=_file_sha(report.file),
         tracker_from_part=None if not placed else np.asarray(report.tracker_from_part).tolist(),
         registration=report.registration,
+        placement=report.placement,
         registration_rms_mm=clean(float(report.registration_rms_mm)),
         match_mm=float(getattr(p, "match_mm", float("nan"))),
         min_coverage=float(getattr(p, "min_coverage", 1.0)),

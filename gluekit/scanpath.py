@@ -2,10 +2,11 @@
 
 From the recipe's design seams (``nominal:``, part frame), placed in the robot frame
 with the given fixture placement (``robot_from_part = robot_from_tracker @
-tracker_from_part``: the recipe's ``nominal.tracker_from_part`` file, else the cell's
-``calibration.tracker_from_part``; ``auto`` needs a scan and is refused), and the
-cell's ``scanner:`` block, it plans one pass per lane and tilt (``scanpath_plan``),
-then treats the passes like a sealing program's tool paths:
+tracker_from_part``: the recipe's ``nominal.tracker_from_part`` file, or with ``cell``
+or the key left out the cell's ``calibration.tracker_from_part``; ``auto`` needs a
+scan and is refused), and the cell's ``scanner:`` block, it plans one pass per lane
+and tilt (``scanpath_plan``), then treats the passes like a sealing program's tool
+paths:
 
 1. the recipe's checks that have a ``solve`` extra (the reach check) attach their
    joint solution, with ``flange_from_tcp = flange_from_scanner @
@@ -39,6 +40,7 @@ import numpy as np
 
 from gluekit import release
 from gluekit.atomic import write_text
+from gluekit.calibration import fixture_placement
 from gluekit.errors import GluekitError, Problem, RecipeError
 from gluekit.plugin import RunContext
 from gluekit.reasons import check_reasons
@@ -64,25 +66,28 @@ def _usage(path: object, key: str, text: str) -> RecipeError:
 
 
 def placement(recipe: Recipe, cell: Cell) -> tuple[np.ndarray, str]:
-    """(tracker_from_part, ``recipe`` | ``cell``); RecipeError naming the key for ``auto``."""
+    """(tracker_from_part, ``recipe`` | ``cell``); RecipeError naming the key otherwise.
+
+    ``gluekit.calibration.fixture_placement``'s precedence: the recipe's file; ``cell``
+    or the key left out: the cell's ``calibration.tracker_from_part``; ``auto`` (and
+    ``cell`` or left out without a cell placement) is refused: no scan exists yet.
+    """
     params = recipe.nominal.params if recipe.nominal is not None else None
+    word = getattr(params, "tracker_from_part", None)
     given = getattr(params, "given_tracker_from_part", None)
-    if given is not None:
-        return np.asarray(given, dtype=float), "recipe"
     from_cell = cell.calibration.get("tracker_from_part")
-    if from_cell is not None:
-        return np.asarray(from_cell, dtype=float), "cell"
-    _, marks, _ = load_yaml_raw(recipe.path)
-    raise RecipeError(
-        [
-            marks.problem(
-                ("nominal", "tracker_from_part"),
-                "auto placement registers a scan, and the scan program is planned before one "
-                "exists: give the fixture's placement (a kind: tracker_from_part file) here or "
-                "in the cell",
-            )
-        ]
+    mat, source, why = fixture_placement(word, given, from_cell)
+    if mat is not None:
+        return np.asarray(mat, dtype=float), source
+    text = why or (
+        "auto placement registers a scan, and the scan program is planned before one "
+        "exists: give the fixture's placement (a kind: tracker_from_part file) here or "
+        "in the cell (calibration.tracker_from_part)"
     )
+    if from_cell is not None:
+        text += "; the cell gives one: say `cell` (or leave the key out) to use it"
+    _, marks, _ = load_yaml_raw(recipe.path)
+    raise RecipeError([marks.problem(("nominal", "tracker_from_part"), text)])
 
 
 def _robot_from_tracker(cell: Cell, holds: list[str]) -> np.ndarray:

@@ -730,6 +730,9 @@ class NominalReport:
     reasons : hold reasons in plain words (empty: the design is accounted for).
     expected : missing or partly covered seams' placed polylines and gaps.
     metrics : numbers about the placement (hypotheses tried, runner-up score, time).
+    placement : where ``tracker_from_part`` came from: ``"recipe"`` (its file),
+        ``"cell"`` (the cell's ``calibration.tracker_from_part``) or ``"auto"``
+        (``gluekit.calibration.fixture_placement``); None when the plugin does not say.
     """
 
     file: str
@@ -743,6 +746,7 @@ class NominalReport:
     reasons: tuple[str, ...] = ()
     expected: tuple[ExpectedSeam, ...] = ()
     metrics: dict[str, float] = field(default_factory=dict)
+    placement: Literal["recipe", "cell", "auto"] | None = None
 
     def __post_init__(self) -> None:
         if self.tracker_from_part is not None:

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from gluekit.api import NominalLayout, NominalSeam, check_rigid
+from gluekit.api import NominalLayout, NominalSeam, read_placement_file
 
 MIN_SEAM_MM = 5.0
 MIN_SPAN_MM = 20.0
@@ -47,7 +47,6 @@ REQUIRED = ("seam", "x", "y", "z")
 SKIN = ("skin_nx", "skin_ny", "skin_nz")
 WALL = ("wall_nx", "wall_ny", "wall_nz")
 COLUMNS_TEXT = "seam,x,y,z then optionally " + ",".join(SKIN + WALL)
-RIGID_TOL = 1e-5
 
 
 def resolve(path: str, base_dir: Any) -> Path:
@@ -372,44 +371,8 @@ def _json_seam(at: _JsonWhere, i: int, entry: Any) -> NominalSeam:
 def load_tracker_from_part(path: Path) -> np.ndarray:
     """Read a ``kind: tracker_from_part`` YAML file: its rigid 4×4 (mm), part → scan.
 
-    ``{gluekit: 1, kind: tracker_from_part, tracker_from_part: [[...4 rows...]]}``;
-    other keys (``rms_mm``, ``date``, ``inputs``, ...) are kept by the file's author
-    and ignored here, ``valid: false`` is refused. The rotation must be orthonormal
-    within ``RIGID_TOL`` (then re-orthonormalised).
+    The core's reader (``gluekit.api.read_placement_file``, which the cell loader uses
+    for a cell's ``calibration.tracker_from_part`` too): ``FILE:LINE: why`` on bad
+    content, the rotation re-orthonormalised.
     """
-    try:
-        text = path.read_text(encoding="utf-8")
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
-    except (OSError, UnicodeDecodeError) as err:
-        raise ValueError(f"{path}: cannot read the tracker_from_part file: {err}") from err
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        line = mark.line + 1 if mark else 1
-        raise ValueError(f"{path}:{line}: not valid YAML: {getattr(err, 'problem', err)}") from None
-    key = "tracker_from_part"
-
-    def line_of(name: str) -> int:
-        if isinstance(node, yaml.MappingNode):
-            for k, v in node.value:
-                if k.value == name:
-                    return int(v.start_mark.line) + 1
-        return 1
-
-    if not isinstance(data, dict) or key not in data:
-        raise ValueError(f"{path}:1: expected key {key!r} holding a rigid 4x4 matrix (mm)")
-    if data.get("kind", key) != key:
-        raise ValueError(f"{path}:{line_of('kind')}: kind is {data['kind']!r}, expected {key!r}")
-    if data.get("valid") is False:
-        raise ValueError(f"{path}:{line_of('valid')}: marked invalid (valid: false)")
-    try:
-        mat = np.asarray(data[key], dtype=float)
-        if not np.all(np.isfinite(mat)):
-            raise ValueError(f"{key}: every value must be a finite number")
-        mat = check_rigid(mat, key, tol=RIGID_TOL)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{path}:{line_of(key)}: {err}") from None
-    u, _, vt = np.linalg.svd(mat[:3, :3])
-    out = mat.copy()
-    out[:3, :3] = u @ vt
-    return out
+    return read_placement_file(path, "tracker_from_part")

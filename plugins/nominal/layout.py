@@ -3,9 +3,11 @@
 ``run(curves, params, ctx) -> NominalReport``: the found (fitted) seams, scan frame,
 against the design seams of ``params.seams`` (part frame, see ``_files``):
 
-1. Placement ``tracker_from_part`` (maps part → scan): the recipe's file, else the
-   cell's (``ctx.calibration["tracker_from_part"]``, a fixture placement), both
-   ``registration: given``; otherwise registered from the found seams
+1. Placement ``tracker_from_part`` (maps part → scan), ``gluekit.api.fixture_placement``:
+   the recipe's file; ``cell``: the cell's (``ctx.calibration["tracker_from_part"]``,
+   the fixture's placement; the scan is held when the cell gives none); left out: the
+   cell's when it gives one, else auto — the first two ``registration: given``;
+   ``auto`` (also when the cell gives one): registered from the found seams
    (``registration: auto``, ``_register``), which refuses an ambiguous layout.
 2. Matching (``_match``): each found seam assigned to one nominal seam or
    unexpected; per nominal seam coverage, deviation mean/max, deviation along it.
@@ -50,7 +52,7 @@ from gluekit.api import (
     Params,
     Plugin,
     RunContext,
-    check_rigid,
+    fixture_placement,
     invert_transform,
 )
 
@@ -67,10 +69,12 @@ class NominalParams(Params):
         description="Design seams file, part frame, mm: CSV seam,x,y,z[,skin_n*,wall_n*] or "
         "JSON; relative to the recipe's folder."
     )
-    tracker_from_part: str = Field(
-        "auto",
-        description="auto (register the found seams to the design) or a YAML file "
-        "(kind: tracker_from_part, rigid 4x4, mm) with the fixture's placement.",
+    tracker_from_part: str | None = Field(
+        None,
+        description="The design's placement: a YAML file (kind: tracker_from_part, rigid "
+        "4x4, mm: the fixture's, measured); cell (the cell's calibration.tracker_from_part, "
+        "held when it gives none); auto (register the found seams to the design, even when "
+        "the cell gives a placement); left out: the cell's when it gives one, else auto.",
     )
     match_mm: float = Field(
         15.0, gt=0.0, le=200.0, description="A found seam belongs to a nominal one within this."
@@ -96,17 +100,18 @@ class NominalParams(Params):
 
     @field_validator("tracker_from_part")
     @classmethod
-    def _read_placement(cls, value: str, info: ValidationInfo) -> str:
-        if value.strip() != "auto":
-            load_tracker_from_part(resolve(value, _base(info)))
+    def _read_placement(cls, value: str | None, info: ValidationInfo) -> str | None:
+        if _names_file(value):
+            load_tracker_from_part(resolve(str(value), _base(info)))
         return value
 
     @model_validator(mode="after")
     def _keep(self, info: ValidationInfo) -> NominalParams:
         base = _base(info)
         self._layout = load_layout(resolve(self.seams, base))
-        if self.tracker_from_part.strip() != "auto":
-            self._tracker_from_part = load_tracker_from_part(resolve(self.tracker_from_part, base))
+        if _names_file(self.tracker_from_part):
+            path = resolve(str(self.tracker_from_part), base)
+            self._tracker_from_part = load_tracker_from_part(path)
         return self
 
     def __eq__(self, other: object) -> bool:
@@ -140,6 +145,11 @@ def _base(info: ValidationInfo) -> Any:
     return (info.context or {}).get("base_dir")
 
 
+def _names_file(value: str | None) -> bool:
+    """True when ``tracker_from_part`` names a file (not left out, ``auto`` or ``cell``)."""
+    return value is not None and value.strip() not in ("auto", "cell")
+
+
 def run(curves: list[Curve], params: NominalParams, ctx: RunContext) -> NominalReport:
     """Compare the found seams (scan frame) with the design; see the module docstring."""
     t0 = time.perf_counter()
@@ -149,11 +159,18 @@ def run(curves: list[Curve], params: NominalParams, ctx: RunContext) -> NominalR
     fine_nominal = Polylines(lines, NOMINAL_MM)
     search = Polylines(lines, REGISTER_NOMINAL_MM, NORMAL_MM, uniform=True)
     fine = sample_curves(curves, FINE_MM)
-    given, registration = _given(params, ctx)
-    reasons: list[str] = []
+    given, source, why = fixture_placement(
+        params.tracker_from_part,
+        params.given_tracker_from_part,
+        ctx.calibration.get("tracker_from_part"),
+    )
+    registration: Literal["given", "auto"] = "auto" if source == "auto" else "given"
+    reasons: list[str] = [why] if why else []
     metrics: dict[str, float] = {}
     if given is not None:
         part_from_scan = invert_transform(given)
+    elif why:
+        part_from_scan = None
     elif not curves:
         part_from_scan = None
         reasons.append("auto placement impossible: no seams were found")
@@ -169,19 +186,7 @@ def run(curves: list[Curve], params: NominalParams, ctx: RunContext) -> NominalR
     nominals = (search, fine_nominal)
     report = _report(params, ctx, curves, fine, nominals, part_from_scan, registration, reasons)
     metrics["time_s"] = time.perf_counter() - t0
-    return NominalReport(**{**report, "metrics": metrics})
-
-
-def _given(
-    params: NominalParams, ctx: RunContext
-) -> tuple[np.ndarray | None, Literal["given", "auto"]]:
-    """The fixture placement: the recipe's file, else the cell's; None for auto."""
-    mat = params.given_tracker_from_part
-    if mat is None and ctx.calibration.get("tracker_from_part") is not None:
-        mat = check_rigid(
-            np.asarray(ctx.calibration["tracker_from_part"], dtype=float), "tracker_from_part", 1e-5
-        )
-    return mat, ("auto" if mat is None else "given")
+    return NominalReport(**{**report, "metrics": metrics, "placement": source})
 
 
 def _report(
