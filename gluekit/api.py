@@ -28,6 +28,7 @@ from gluekit.transforms import (
     rotation_about,
 )
 from gluekit.types import (
+    SCAN_PASS,
     ArmPosture,
     BeadStations,
     CheckFailure,
@@ -59,6 +60,7 @@ from gluekit.yamlpos import load_yaml_data
 
 __all__ = [
     "KINDS",
+    "SCAN_PASS",
     "ArmPosture",
     "BeadStations",
     "CheckFailure",

@@ -14,12 +14,17 @@ paths:
 2. the cell's post writes the program, its options overridden by ``scanner.post``
    (the scanner's tool number) and with no flow command: every post option
    ``flow_*`` whose default is None (the flow output) is set to None; no path has
-   gun events;
+   gun events, and the posts write no dispenser I/O for scanner passes (``kind``
+   ``SCAN_PASS``: no gun off, ready request or wait for ready);
 3. the same checks verify the program as written (its readback);
-4. the release gate (``gluekit.release``): the program is ``released`` only when
-   every check passed, the cell gives ``robot_from_tracker`` (or says
-   ``calibration: none``) and ``scanner.post`` names the scanner's tool; otherwise
-   its files say NOT FOR PRODUCTION in their first line.
+4. the scanner's clearance from the panel as designed (``scanpath_clear``: the
+   housing ``scanner.body_mm`` at stand-off behind every pose, against the design's
+   skin and a ``keep_out_mm`` layer over it); every pose closer than
+   ``clearance_mm`` holds the program, named by pass;
+5. the release gate (``gluekit.release``): the program is ``released`` only when
+   every check passed, no pose is too close, the cell gives ``robot_from_tracker``
+   (or says ``calibration: none``) and ``scanner.post`` names the scanner's tool;
+   otherwise its files say NOT FOR PRODUCTION in their first line.
 
 Writes ``DIR/programs/…`` and ``DIR/scanpath.json`` (``ScanPathFile``), atomically.
 Exit 0 released, 1 held, 2 bad input (one line each, file:line where there is one).
@@ -47,15 +52,17 @@ from gluekit.reasons import check_reasons
 from gluekit.recipe import Cell, Recipe, StageSpec, load_cell, load_recipe
 from gluekit.registry import Registry, get_registry
 from gluekit.sanitize import safe_id
+from gluekit.scanpath_clear import clearance_reasons, pass_clearances
 from gluekit.scanpath_model import (
     CellScanner,
+    ClearanceVerdict,
     ProgramEntry,
     ReachVerdict,
     ScanPass,
     ScanPathFile,
 )
 from gluekit.scanpath_plan import Lane, pass_poses, plan_lanes
-from gluekit.types import CheckReport, Program, ToolPath
+from gluekit.types import SCAN_PASS, CheckReport, Program, ToolPath
 from gluekit.yamlpos import load_yaml_raw
 
 EXIT_OK, EXIT_HELD, EXIT_USAGE = 0, 1, 2
@@ -120,7 +127,7 @@ def _tool_path(pid: str, part_from_tcp: np.ndarray, roles: list[str], block: Any
         roles=("approach", *roles, "retract"),
         frame="part",
         speed_mm_s=speed,
-        kind="scan",
+        kind=SCAN_PASS,
     )
 
 
@@ -151,7 +158,7 @@ def plan_paths(
                     roles=path.roles,
                     frame="robot",
                     speed_mm_s=path.speed_mm_s,
-                    kind="scan",
+                    kind=SCAN_PASS,
                     meta={"seams": list(lane.seams)},
                 )
             )
@@ -264,7 +271,12 @@ def scanpath(
             logger=logging.getLogger("gluekit.scanpath"),
         )
         paths, program, reports = run_checks(paths, recipe, cell, ctx, registry)
-    reasons = [*plan.holds, *(r for rep in reports for r in check_reasons(rep))]
+    clearance = _clearance(paths, info, recipe, scanner.block)
+    reasons = [
+        *plan.holds,
+        *(r for rep in reports for r in check_reasons(rep)),
+        *clearance.reasons,
+    ]
     status = "held" if reasons else "released"
     note = release.not_for_production_note(status, reasons)
     written = release.write_programs([program], out, status == "released", note, registry, ctx)
@@ -284,11 +296,33 @@ def scanpath(
         scanner=scanner.block.model_dump(mode="json"),
         passes=_passes(paths, info, plan.lanes),
         reach=_verdict(reports),
+        clearance=clearance,
         programs=[ProgramEntry(**w.entry) for w in written],
         messages=[f"{m.level}: {m.stage}: {m.text}" for m in ctx.messages],
     )
     write_text(out / "scanpath.json", result.dump_json())
     return result
+
+
+def _clearance(
+    paths: list[ToolPath], info: list[dict[str, Any]], recipe: Recipe, block: Any
+) -> ClearanceVerdict:
+    """The scanner body's clearance from the design along every pass (``scanpath_clear``)."""
+    layout = recipe.nominal.params.layout  # type: ignore[union-attr]
+    passes = [(p.seam_id, m["tilt"], m["part"]) for p, m in zip(paths, info, strict=True)]
+    found = pass_clearances(passes, layout, block)
+    roles = {p.seam_id: p.roles for p in paths}
+    reasons = clearance_reasons(found, roles, block)
+    return ClearanceVerdict(
+        passed=not reasons,
+        clearance_mm=block.clearance_mm,
+        keep_out_mm=block.keep_out_mm,
+        body_mm=[list(axis) for axis in block.body_mm],
+        min_mm=round(min(float(c.per_pose_mm.min()) for c in found), 3),
+        per_pass_min_mm={c.pass_id: round(float(c.per_pose_mm.min()), 3) for c in found},
+        too_close={c.pass_id: list(c.too_close) for c in found if c.too_close},
+        reasons=reasons,
+    )
 
 
 def _verdict(reports: list[CheckReport]) -> ReachVerdict:

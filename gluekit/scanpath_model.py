@@ -78,6 +78,22 @@ class ScannerBlock(_Model):
     flange_from_scanner: Matrix4 | str = Field(
         description="The scanner's mount: a rigid 4x4 (mm) or a kind: flange_from_scanner file."
     )
+    body_mm: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] = Field(
+        ((-50.0, 50.0), (-70.0, 70.0), (-130.0, 0.0)),
+        description="The scanner's housing as a box in the scanner frame, [[x0, x1], [y0, y1], "
+        "[z0, z1]] mm (z towards the work; the default: 100 x 140 x 130 mm behind the optical "
+        "origin). The clearance check keeps it clear of the panel.",
+    )
+    keep_out_mm: float = Field(
+        50.0,
+        ge=0,
+        le=1000,
+        description="Height above the design skin the panel and its fixture fill over the "
+        "design (tallest stringer, clamps): the scanner body stays clearance_mm above it.",
+    )
+    clearance_mm: float = Field(
+        10.0, ge=0, le=500, description="Least gap kept between the scanner body and the panel."
+    )
     post: dict[str, Any] = Field(
         default_factory=dict,
         description="Post options for the scan program (the scanner's tool number, e.g. "
@@ -90,6 +106,16 @@ class ScannerBlock(_Model):
         bad = [t for t in v if not -75.0 <= t <= 75.0]
         if bad:
             raise ValueError(f"tilts {bad} outside -75..75 degrees")
+        return v
+
+    @field_validator("body_mm")
+    @classmethod
+    def _box(cls, v: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
+        bad = [f"{'xyz'[i]}: {lo:g}..{hi:g}" for i, (lo, hi) in enumerate(v) if not lo < hi]
+        if bad:
+            raise ValueError(f"each axis needs min < max, got {', '.join(bad)}")
+        if not all(np.isfinite([lo for lo, _ in v] + [hi for _, hi in v])):
+            raise ValueError("every value must be a finite number (mm)")
         return v
 
     @field_validator("post")
@@ -163,8 +189,25 @@ class ReachVerdict(_Model):
     reasons: list[str] = Field(description="One sentence per failed stretch.")
     metrics: dict[str, float] = Field(default_factory=dict)
     clearance_checked: bool = Field(
-        False, description="Scanner-to-panel clearance: never checked (no scan exists yet)."
+        False,
+        description="The reach check's own gun clearance: never (it needs a scan cloud); the "
+        "scanner's clearance from the design is `ScanPathFile.clearance`.",
     )
+
+
+class ClearanceVerdict(_Model):
+    """The scanner body's clearance from the panel as designed (``gluekit.scanpath_clear``)."""
+
+    passed: bool
+    clearance_mm: float = Field(description="Least gap required (the cell's scanner block).")
+    keep_out_mm: float = Field(description="Keep-out layer over the design, above its skin.")
+    body_mm: list[list[float]] = Field(description="The housing box in the scanner frame.")
+    min_mm: float = Field(description="Least clearance of any pose, mm.")
+    per_pass_min_mm: dict[str, float] = Field(description="Least clearance per pass id, mm.")
+    too_close: dict[str, list[int]] = Field(
+        description="Pass id → indices (program order, 0-based) of its poses under clearance_mm."
+    )
+    reasons: list[str] = Field(description="One sentence per pass with poses too close.")
 
 
 class ProgramEntry(_Model):
@@ -196,6 +239,9 @@ class ScanPathFile(_Model):
     scanner: dict[str, Any] = Field(description="The cell's scanner block as used.")
     passes: list[ScanPass]
     reach: ReachVerdict
+    clearance: ClearanceVerdict | None = Field(
+        None, description="The scanner's clearance from the design (None: older files)."
+    )
     programs: list[ProgramEntry]
     messages: list[str] = Field(default_factory=list, description="Warnings of the run.")
 

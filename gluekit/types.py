@@ -424,6 +424,10 @@ class ProcessTotals:
     air_move_mm: float = 0.0
 
 
+#: ``ToolPath.kind`` of a scanner pass (``gluekit scanpath``): no gun, no dispenser I/O.
+SCAN_PASS = "scan"
+
+
 @dataclass(frozen=True, slots=True)
 class ToolPath:
     """Poses of the tool centre point along one seam.

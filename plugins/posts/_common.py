@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gluekit.api import (
+    SCAN_PASS,
     ArmPosture,
     RunContext,
     StageError,
@@ -29,6 +30,7 @@ __all__ = [
     "Trigger",
     "abb_quaternion_from_rotation",
     "check_paths",
+    "dispenser_io",
     "fanuc_wpr_deg_from_rotation",
     "flow_volts_per_mm_s",
     "joint_solution",
@@ -180,6 +182,18 @@ def check_paths(paths: list[ToolPath], post: str) -> None:
             )
         if p.speed_mm_s is None:
             raise StageError(f"{post}: seam {p.seam_id!r} has no speeds (process stage missing)")
+
+
+def dispenser_io(paths: list[ToolPath]) -> bool:
+    """Whether the program carries the dispenser's I/O head and tail.
+
+    The head: gun off, dispense-ready request, wait for ready; the tail: gun off,
+    request reset. A scan program (every path a scanner pass, ``kind ==
+    SCAN_PASS``: ``gluekit scanpath``) carries none: it moves the scanner, and a cell
+    running it must neither switch the sealant gun nor wait for the dispenser. A
+    sealing program is written exactly as before.
+    """
+    return not paths or any(p.kind != SCAN_PASS for p in paths)
 
 
 def user_frame(values: list[float] | None, euler: str) -> np.ndarray:

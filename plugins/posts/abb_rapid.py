@@ -8,7 +8,9 @@ gun off, ``SetDO`` dispense-ready request, ``WaitDI``, then per seam
 ``MoveJ`` approach (``fine``, gun closed), ``MoveL``/``TriggL`` with zone
 ``zone`` through lead-in, bead and lead-out, and a ``MoveJ`` retract. The gun
 is switched by ``TriggEquip trig, d, 0 \\DOp:=gun, 1|0;`` followed by the
-``TriggL`` that ends ``d`` mm after the trigger point.
+``TriggL`` that ends ``d`` mm after the trigger point. A scan program (``gluekit
+scanpath``: every path a scanner pass) has no dispenser I/O (no ``SetDO``/``WaitDI``
+head and tail; ``_common.dispenser_io``).
 
 Limits handled: module/identifier names ≤ 32 characters of letters, digits
 and ``_`` with a leading letter; speeds as speeddata in mm/s; zones from the
@@ -48,6 +50,7 @@ from gluekit_plugins.posts._axis import (
 from gluekit_plugins.posts._common import (
     abb_quaternion_from_rotation,
     check_paths,
+    dispenser_io,
     flow_volts_per_mm_s,
     joint_solution,
     program_stem,
@@ -253,8 +256,10 @@ def _module(paths: list[ToolPath], prm: AbbParams, ctx: RunContext) -> tuple[str
     name = program_name(program_stem(ctx), prm)
     wobj_from_robot = np.linalg.inv(_robot_from_wobj(prm))
     decl = _declarations(paths, prm, ctx)
-    body = [f"    SetDO {prm.gun_do}, 0;", f"    SetDO {prm.ready_request_do}, 1;"]
-    body.append(f"    WaitDI {prm.ready_di}, 1;")
+    io = dispenser_io(paths)
+    body = [f"    SetDO {prm.gun_do}, 0;", f"    SetDO {prm.ready_request_do}, 1;"] if io else []
+    if io:
+        body.append(f"    WaitDI {prm.ready_di}, 1;")
     state = "\\Off" if prm.conf_off else "\\On"
     if prm.conf_off:
         ctx.warn("abb_rapid: conf_off: configuration monitoring off, the check cannot verify it")
@@ -265,7 +270,8 @@ def _module(paths: list[ToolPath], prm: AbbParams, ctx: RunContext) -> tuple[str
         body += b
         decl += d
         first += len(path.roles)
-    body += [f"    SetDO {prm.gun_do}, 0;", f"    SetDO {prm.ready_request_do}, 0;"]
+    if io:
+        body += [f"    SetDO {prm.gun_do}, 0;", f"    SetDO {prm.ready_request_do}, 0;"]
     lines = [f"MODULE {name}", *decl, "  PROC main()", *body, "  ENDPROC", "ENDMODULE"]
     return name, EOL.join(lines) + EOL
 

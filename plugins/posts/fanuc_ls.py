@@ -6,7 +6,9 @@ DI``, then per seam a ``J`` approach (FINE, gun closed), ``L`` moves at
 ``mm/sec`` with ``CNTn`` through lead-in, bead and lead-out, the gun switched
 with ``TB .xxsec,DO[n]=ON/OFF`` on the motion line the trigger falls on, and a
 ``J`` retract. Past ``max_lines`` lines the seams go into sub-programs
-``NAME_01, NAME_02, ...`` called from the main ``NAME``.
+``NAME_01, NAME_02, ...`` called from the main ``NAME``. A scan program
+(``gluekit scanpath``: every path a scanner pass) has no dispenser I/O: no
+``DO``/``WAIT DI`` head and tail (``_common.dispenser_io``).
 
 Limits handled: program names (letters, digits, ``_``, leading letter,
 uppercase, ``max_name_chars`` ≤ 36), integer speeds 1..``max_speed_mm_s``,
@@ -41,6 +43,7 @@ import numpy as np
 from gluekit_plugins.posts._axis import cell_track, readback_maps, readings, written_pose
 from gluekit_plugins.posts._common import (
     check_paths,
+    dispenser_io,
     fanuc_wpr_deg_from_rotation,
     flow_volts_per_mm_s,
     joint_solution,
@@ -263,6 +266,8 @@ def _programs(paths: list[ToolPath], prm: FanucParams, ctx: RunContext) -> list[
     io_head = [f"DO[{prm.gun_do}]=OFF", f"DO[{prm.ready_request_do}]=ON"]
     io_head.append(f"WAIT DI[{prm.ready_di}]=ON")
     io_tail = [f"DO[{prm.gun_do}]=OFF", f"DO[{prm.ready_request_do}]=OFF"]
+    if not dispenser_io(paths):  # a scan program: no gun, no dispenser
+        io_head, io_tail = [], []
     n_lines = 2 + len(io_head) + sum(len(s) for s in seams) + len(io_tail)
     main = _Prog(name)
     _frames(main, prm)

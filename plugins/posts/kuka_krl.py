@@ -3,7 +3,9 @@
 ``.src``: ``DEF name( )`` with ``BAS(#INITMOV,0)``, ``$TOOL``/``$BASE``,
 ``$APO.CDIS``, a BCO ``PTP $AXIS_ACT``, dispense-ready request (``$OUT``) and
 ``WAIT FOR $IN``, then per seam a ``PTP`` approach, ``LIN ... C_DIS`` moves
-at ``$VEL.CP`` (m/s), and a ``PTP`` retract. The gun is switched with
+at ``$VEL.CP`` (m/s), and a ``PTP`` retract. A scan program (``gluekit scanpath``:
+every path a scanner pass) has no dispenser I/O (no gun ``$OUT``, ready request or
+``WAIT FOR $IN``; ``_common.dispenser_io``). The gun is switched with
 ``TRIGGER WHEN PATH=-d DELAY=0 DO $OUT[n]=TRUE/FALSE`` (or ``DISTANCE=1
 DELAY=-t`` in ms) written just before the LIN that *ends* after the trigger
 point — KSS applies a TRIGGER to the next motion and only shifts it back
@@ -44,6 +46,7 @@ from gluekit_plugins.posts._axis import cell_track, readback_maps, readings, wri
 from gluekit_plugins.posts._common import (
     Trigger,
     check_paths,
+    dispenser_io,
     flow_volts_per_mm_s,
     joint_solution,
     kuka_abc_deg_from_rotation,
@@ -141,11 +144,12 @@ def _frame_literal(pose: np.ndarray) -> str:
     return f"X {x:.3f},Y {y:.3f},Z {z:.3f},A {a:.3f},B {b:.3f},C {c:.3f}"
 
 
-def _header(name: str, prm: KukaParams, ctx: RunContext) -> list[str]:
+def _header(name: str, prm: KukaParams, ctx: RunContext, io: bool = True) -> list[str]:
+    """The .src head; ``io``: with the dispenser's (gun off, ready request and wait)."""
     tool = f"TOOL_DATA[{prm.tool}]"
     if prm.tool_from_calibration:
         tool = "{FRAME: " + _frame_literal(tool_data(ctx)) + "}"
-    return [
+    head = [
         "&ACCESS RVP",
         "&REL 1",
         f"DEF {name}( )",
@@ -157,6 +161,11 @@ def _header(name: str, prm: KukaParams, ctx: RunContext) -> list[str]:
         f"$ADVANCE = {prm.advance}",
         f"$APO.CDIS = {prm.c_dis_mm:.1f}",
         f"BAS(#VEL_PTP,{prm.ptp_vel_pct})",
+    ]
+    if not io:
+        return [*head, "PTP $AXIS_ACT"]
+    return [
+        *head,
         f"$OUT[{prm.gun_out}] = FALSE",
         "PTP $AXIS_ACT",
         f"$OUT[{prm.ready_request_out}] = TRUE",
@@ -241,7 +250,8 @@ def program_name(scan_id: str, params: KukaParams) -> str:
 def _texts(paths: list[ToolPath], prm: KukaParams, ctx: RunContext) -> tuple[str, str, str]:
     name = program_name(program_stem(ctx), prm)
     base_from_robot = np.linalg.inv(user_frame(prm.user_frame, "abc"))
-    src, dat = _header(name, prm, ctx), ["&ACCESS RVP", "&REL 1", f"DEFDAT {name}"]
+    io = dispenser_io(paths)
+    src, dat = _header(name, prm, ctx, io), ["&ACCESS RVP", "&REL 1", f"DEFDAT {name}"]
     if prm.flow_anout is not None:
         dat.append(f"SIGNAL {prm.flow_signal} $ANOUT[{prm.flow_anout}]")
     first = 1
@@ -250,7 +260,9 @@ def _texts(paths: list[ToolPath], prm: KukaParams, ctx: RunContext) -> tuple[str
         src += s_lines
         dat += d_lines
         first += len(path.roles)
-    src += [f"$OUT[{prm.gun_out}] = FALSE", f"$OUT[{prm.ready_request_out}] = FALSE", "END"]
+    if io:
+        src += [f"$OUT[{prm.gun_out}] = FALSE", f"$OUT[{prm.ready_request_out}] = FALSE"]
+    src.append("END")
     dat.append("ENDDAT")
     return name, EOL.join(src) + EOL, EOL.join(dat) + EOL
 
