@@ -23,7 +23,8 @@ random panels (``random_spec``) instead of the fixed cases; ``--full-size``,
 ``--curvature`` and ``--ghosts`` the sets of ``seam_sets`` (full-size presets with
 run-outs, a hoop-radius sweep, a ghost-rate sweep); ``--second-look`` adds rows with the
 corner plugin's second look around what the first left uncovered (expecting the true
-seams, or the design seams placed by the true tracker frame), for the recall gained.
+seams, or the design seams placed by the true tracker frame), for the recall gained;
+``benchmarks/second_look.py`` measures it through the run's own nominal stage instead.
 Seams under 0.99 recall are named under each run.
 Measured 2026-12-16 (load 9-13 on 2 cores): ``--full-size fullsize-2400x8`` (39.9 M
 points) recall 1.000, RMS 0.0038, max 0.030 mm, no false length; ``--curvature

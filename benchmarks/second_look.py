@@ -23,6 +23,14 @@ hat + L on R 1.2 m with 0.5 mm fillets).
 
 Usage: ``python benchmarks/second_look.py [--panels N] [--sets sweep,ghosts,tight]
 [--sweep-from SEED]`` (N panels per set, default 3).
+
+Measured 2026-12-25 (load 20-26 on 2 cores): sweep seeds 0-5, recall (observed length)
+0.9977 → 0.9984, design seams under coverage 2 → 1; ghosts 0.15 / mixed 0.5, 6
+panels, 0.9961 → 0.9972, 1 → 0; sweep seeds 200-207, 0.9945 → 0.9947, 6 → 5 (the
+rest unseen: shadowed, no data to find); R 1.2 m + fillets, 1 panel, 0.9992 both. The
+second look added 5 pieces (45.6 mm) where it helped, none off a true seam, but they lie
+0.08-0.16 mm RMS (max 0.27 mm) from the truth against ~0.005 mm for the first look:
+located from a step's edge where its face was not seen (the extractor says so).
 """
 
 from __future__ import annotations
@@ -216,7 +224,8 @@ def main() -> None:
         "stage's second look (all1/all2: of all true length); miss1/miss2: design seams under "
         "min_coverage before / after; looks, look_mm: second-look pieces used and their "
         "length; rms/max: their distance from the true seams; cpu1: filter+extract+fit, "
-        "cpu2: nominal stage with second look (process CPU s)"
+        "cpu2: nominal stage with second look (process CPU s); per set: recall means over its "
+        "panels, counts and lengths summed"
     )
 
 
