@@ -132,8 +132,7 @@ def synth(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 @pytest.fixture(scope="module")
 def sample(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The real pipeline on the t-double sample with the FANUC cell (held: two seams'
-    gaps are too long)."""
+    """The real pipeline on the t-double sample with the FANUC cell (a held scan)."""
     out = tmp_path_factory.mktemp("sample")
     cell = load_cell(REPO / "recipes/cells/fanuc-m900ia.yaml")
     recipe = load_recipe(REPO / "recipes/t-stringer.yaml")
