@@ -12,22 +12,8 @@ import difflib
 from typing import Any
 
 from gluekit.errors import Problem, RecipeError, excerpt
+from gluekit.stages import RENAMED_KEYS, STAGE_KEYS
 from gluekit.yamlpos import parse_yaml
-
-#: Recipe keys a parameter can be set on (single stages, then list stages).
-STAGE_KEYS = (
-    "load",
-    "extract",
-    "fit",
-    "nominal",
-    "frames",
-    "process",
-    "filters",
-    "checks",
-    "reports",
-)
-#: Old recipe keys still read, old → new (in recipes and in ``--set``).
-RENAMED_KEYS = {"check": "checks", "report": "reports"}
 
 
 def _suggest(name: str) -> str:

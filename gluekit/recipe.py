@@ -46,28 +46,17 @@ from gluekit.layout import (
     parse_stations,
     parse_track,
 )
-from gluekit.overrides import RENAMED_KEYS, apply_overrides
+from gluekit.overrides import apply_overrides
 from gluekit.plugin import Params, field_bounds, field_type_name
 from gluekit.registry import Registry, get_registry
 from gluekit.scanpath_model import CellScanner, ScannerBlock, read_mount_file
+from gluekit.stages import DEFAULT_PLUGINS, LIST_STAGES, RENAMED_KEYS, SINGLE_STAGES
 from gluekit.transforms import check_rigid
 from gluekit.trust import Trust, is_under
 from gluekit.types import TrackSpec
 from gluekit.yamlpos import KeyPath, Marks, load_yaml_raw, read_limited
 
 SCHEMA_VERSION = 1
-SINGLE_STAGES = {
-    "load": "loader",
-    "extract": "extractor",
-    "fit": "fitter",
-    "nominal": "nominal",
-    "frames": "frames",
-    "process": "process",
-    "inspect": "inspect",
-}
-LIST_STAGES = {"filters": "filter", "checks": "check", "reports": "report"}
-#: The plugin a stage gets when its mapping names none.
-DEFAULT_PLUGINS = {"nominal": "layout"}
 RECIPE_KEYS = (
     "gluekit",
     "name",

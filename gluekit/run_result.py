@@ -21,7 +21,7 @@ from gluekit.acceptance import SeamVerdict
 from gluekit.calibration import calibration_age_days
 from gluekit.plugin import RunContext, ScanState
 from gluekit.reasons import sentence
-from gluekit.recipe import LIST_STAGES, SINGLE_STAGES, Cell, Recipe, StageSpec, sha256_file
+from gluekit.recipe import Cell, Recipe, StageSpec, sha256_file
 from gluekit.result import (
     AcceptanceEntry,
     CalibrationFileInfo,
@@ -47,6 +47,7 @@ from gluekit.result import (
     clean,
     versions,
 )
+from gluekit.stages import LIST_STAGES, SINGLE_STAGES
 from gluekit.types import (
     CheckReport,
     Curve,
