@@ -11,6 +11,15 @@ that use it. The module is imported on first use (``get``), and the object is
 checked to be a ``Plugin`` of the declared kind and name whose ``run`` takes the
 kind's arguments (``gluekit.plugin_kinds``).
 
+What a caller needs before choosing a plugin is metadata too: a loader's file
+suffixes and whether it reads folders come from a distribution's manifest (npe2's
+way), a YAML file in one of its packages named by an entry point of group
+``gluekit.manifest`` (``"gluekit" = "gluekit_plugins:manifest.yaml"``). Reading it
+imports that package's ``__init__`` only, never a plugin module, so finding a batch's
+scans or picking a scan's loader imports no loader. A loader's declaration must agree
+with its manifest (checked on import); a loader no manifest describes is imported to
+learn its suffixes.
+
 Local plugin folders (``plugin_paths:`` in a recipe or cell) hold ``*.py``
 modules each exposing ``plugin`` (or ``plugins``, a list); they are imported
 when the folder is added, since there is no metadata to read.
@@ -21,17 +30,33 @@ Two plugins with one kind and name: a ``PluginError`` naming both sources.
 from __future__ import annotations
 
 import importlib
+import importlib.resources
 import importlib.util
 import sys
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
+from typing import Any
 
-from gluekit.errors import PluginError
+from gluekit.errors import PluginError, RecipeError
 from gluekit.plugin import KINDS, Plugin
 from gluekit.plugin_kinds import signature_problem
+from gluekit.yamlpos import parse_yaml
 
 GROUP = "gluekit.plugins"
+#: Entry points naming a distribution's manifest: ``"dist" = "package:file.yaml"``.
+MANIFEST_GROUP = "gluekit.manifest"
+#: What a manifest may say of one loader.
+MANIFEST_KEYS = ("suffixes", "reads_dirs")
+
+
+@dataclass(frozen=True)
+class LoaderFormat:
+    """A loader's formats as its manifest gives them: lower-case suffixes with the dot
+    (``(".ply",)``) and whether it reads folders (a ROS 2 bag)."""
+
+    suffixes: tuple[str, ...]
+    reads_dirs: bool
 
 
 @dataclass
@@ -43,6 +68,7 @@ class Entry:
     source: str
     entry_point: EntryPoint | None = None
     plugin: Plugin | None = None
+    manifest: LoaderFormat | None = None
 
 
 class Registry:
@@ -62,19 +88,48 @@ class Registry:
             )
         self._entries[key] = entry
 
-    def discover_entry_points(self, eps: list[EntryPoint] | None = None) -> None:
-        """Read the ``gluekit.plugins`` entry points (metadata only, no import)."""
+    def discover_entry_points(
+        self, eps: list[EntryPoint] | None = None, manifests: list[EntryPoint] | None = None
+    ) -> None:
+        """Read the ``gluekit.plugins`` entry points and the ``gluekit.manifest`` files
+        (metadata only, no plugin module imported).
+
+        eps, manifests : entry points to read instead of the installed ones (tests);
+            given ``eps`` alone, no manifest is read.
+        """
         found = list(entry_points(group=GROUP)) if eps is None else eps
         for ep in found:
             kind, _, name = ep.name.partition(".")
-            dist = getattr(ep, "dist", None)
-            dist_name = f"{dist.name} {dist.version}" if dist is not None else "unknown dist"
-            source = f"distribution {dist_name} (entry point {ep.name} = {ep.value})"
+            source = _ep_source(ep)
             if kind not in KINDS or not name:
                 raise PluginError(
                     f"{source}: entry point name must be 'kind.name' with kind one of {KINDS}"
                 )
             self._add(Entry(kind, name, source, entry_point=ep))
+        if manifests is None:
+            manifests = list(entry_points(group=MANIFEST_GROUP)) if eps is None else []
+        for ep in manifests:
+            self._read_manifest(ep)
+
+    def _read_manifest(self, ep: EntryPoint) -> None:
+        """Attach a manifest's loader formats to the entry points it describes."""
+        source = _ep_source(ep)
+        try:
+            text = (importlib.resources.files(ep.module) / ep.attr).read_text(encoding="utf-8")
+            data, _ = parse_yaml(text, f"manifest {ep.value}")
+        except (ImportError, OSError, ValueError, RecipeError) as err:
+            raise PluginError(f"{source}: cannot read the manifest: {err}") from err
+        if not isinstance(data, dict):
+            raise PluginError(f"{source}: the manifest must map 'kind.name' to metadata")
+        for key, meta in data.items():
+            kind, _, name = str(key).partition(".")
+            entry = self._entries.get((kind, name))
+            if entry is None or entry.entry_point is None or not _same_dist(entry, ep):
+                raise PluginError(
+                    f"{source}: the manifest describes {key!r}, which no `{GROUP}` entry "
+                    "point of its distribution declares"
+                )
+            entry.manifest = _loader_format(meta, f"{source}: {key}", kind)
 
     def add_folder(self, folder: Path, not_under: Path | None = None) -> None:
         """Import every ``*.py`` in ``folder`` and register the plugins it declares.
@@ -173,15 +228,24 @@ class Registry:
             problem = signature_problem(obj)
             if problem:
                 raise PluginError(f"plugin {kind}.{name} from {entry.source} refused: {problem}")
+            declared = LoaderFormat(obj.suffixes, obj.reads_dirs)
+            if entry.manifest is not None and entry.manifest != declared:
+                raise PluginError(
+                    f"plugin {kind}.{name} from {entry.source} disagrees with its manifest: "
+                    f"it declares {declared}, the manifest says {entry.manifest}"
+                )
             entry.plugin = obj
         return entry.plugin
 
     def loader_formats(self) -> list[tuple[str, tuple[str, ...], bool]]:
-        """(name, suffixes, reads_dirs) of every loader that imports, sorted; broken ones
-        are left out. Loaders are imported for this (their modules import heavy readers
-        only when they run)."""
+        """(name, suffixes, reads_dirs) of every loader, sorted by name: from its manifest
+        without importing it, else from the imported plugin (broken ones left out)."""
         out = []
         for kind, name in self.names("loader"):
+            entry = self._entries[(kind, name)]
+            if entry.plugin is None and entry.manifest is not None:
+                out.append((name, entry.manifest.suffixes, entry.manifest.reads_dirs))
+                continue
             try:
                 plugin = self.get(kind, name)
             except PluginError:  # a broken loader must not hide the others
@@ -204,6 +268,39 @@ class Registry:
             except Exception:  # a broken check plugin must not hide the others' models
                 continue
         return out
+
+
+def _ep_source(ep: EntryPoint) -> str:
+    """An entry point and its distribution, for messages."""
+    dist = getattr(ep, "dist", None)
+    dist_name = f"{dist.name} {dist.version}" if dist is not None else "unknown dist"
+    return f"distribution {dist_name} (entry point {ep.name} = {ep.value})"
+
+
+def _same_dist(entry: Entry, manifest: EntryPoint) -> bool:
+    """Whether a plugin and a manifest come from one distribution (unknown: yes)."""
+    a = getattr(entry.entry_point, "dist", None)
+    b = getattr(manifest, "dist", None)
+    return a is None or b is None or a.name == b.name
+
+
+def _loader_format(meta: Any, where: str, kind: str) -> LoaderFormat:
+    """One manifest entry checked: ``{suffixes: [.ply], reads_dirs: false}``."""
+    if kind != "loader":
+        raise PluginError(f"{where}: a manifest describes loaders only, not {kind!r} plugins")
+    if not isinstance(meta, dict) or set(meta) - set(MANIFEST_KEYS):
+        raise PluginError(f"{where}: expected a mapping with keys from {MANIFEST_KEYS}")
+    suffixes = meta.get("suffixes", [])
+    reads_dirs = meta.get("reads_dirs", False)
+    ok = isinstance(suffixes, list) and all(
+        isinstance(x, str) and x.startswith(".") for x in suffixes
+    )
+    if not ok or not isinstance(reads_dirs, bool):
+        raise PluginError(
+            f"{where}: suffixes must be a list like ['.ply'] and reads_dirs true or false, "
+            f"got {suffixes!r} and {reads_dirs!r}"
+        )
+    return LoaderFormat(tuple(x.lower() for x in suffixes), reads_dirs)
 
 
 _default: Registry | None = None
