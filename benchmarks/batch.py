@@ -6,7 +6,7 @@ Scans: simulated Z-stringer panels (``gluekit_plugins.sim``, the spec
 ``samples/panels/z-flat.yaml`` with seeds 0..N-1) through the built-in
 pipeline (voxel grid, radius outlier, corner, bspline, bisector, bead, the
 FANUC cell), or with ``--synthetic`` (or without the simulator) stepped
-planes through the known-answer test plugins of ``tests/batch/local_plugins``.
+planes through the known-answer test plugins of ``gluekit_testkit.batch``.
 Prints one row per executor: wall time, scans per hour, peak resident memory
 per worker (the batch process itself for ``--jobs 1``), and the statuses, so
 a table made of failed scans is seen as such. The three runs must agree on
@@ -19,7 +19,6 @@ import argparse
 import json
 import os
 import resource
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,13 +26,13 @@ from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "tests"))
+from gluekit.batch import run_batch
+from gluekit.batch.executors import DaskExecutor, InlineExecutor, ProcessExecutor
+from gluekit.errors import RecipeError
+from gluekit.recipe import load_cell
 
-from gluekit.batch import run_batch  # noqa: E402
-from gluekit.batch.executors import DaskExecutor, InlineExecutor, ProcessExecutor  # noqa: E402
-from gluekit.errors import RecipeError  # noqa: E402
-from gluekit.recipe import load_cell  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
+
 
 SIM_RECIPE = """gluekit: 1
 name: z-stringer-bench
@@ -53,7 +52,7 @@ def _simulated(folder: Path, n: int) -> bool:
         from gluekit_plugins.sim.spec import PanelSpec
     except ImportError:
         return False
-    from batch.conftest import write_ply
+    from gluekit_testkit.scans import write_ply
 
     spec = PanelSpec.from_yaml(REPO / "samples" / "panels" / "z-flat.yaml")
     for seed in range(n):
@@ -77,7 +76,7 @@ def make_batch(root: Path, n: int, synthetic: bool) -> tuple[Path, Path, Path, s
         recipe = root / "z.yaml"
         recipe.write_text(SIM_RECIPE)
         return scans, recipe, cell, "simulated"
-    from batch.conftest import stepped_scan, write_cell, write_recipe
+    from gluekit_testkit.batch import stepped_scan, write_cell, write_recipe
 
     for i in range(n):
         stepped_scan(scans / f"step-{i:02d}.ply", seed=i, n=1_000_000)
@@ -91,7 +90,7 @@ def _peak_mb(who: int) -> float:
 
 def _comparable(out: Path, rows: list[dict[str, Any]]) -> dict[str, Any]:
     got = {}
-    drop = {"timings_s", "stages", "scan", "recipe", "cell", "calibration", "messages"}
+    drop = {"timings_s", "stages", "scan", "recipe", "cell", "calibration", "messages", "run"}
     for r in rows:
         path = out / str(r["scan_id"]) / "result.json"
         res = json.loads(path.read_text()) if path.is_file() else {}

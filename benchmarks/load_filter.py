@@ -7,15 +7,12 @@ Prints a table: stage, points in, points out, seconds.
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from conftest import write_ply
+from gluekit_testkit.scans import write_ply
 
 from gluekit.api import RunContext
 from gluekit.registry import get_plugin

@@ -4,7 +4,7 @@ For every sample panel: load, extract seams (``extractor.corner``), fit a plain
 least-squares cubic B-spline per seam (``fitter.bspline`` when installed),
 plan frames and the bead with the truth's ``robot_from_tracker``; then per
 sample cell (its post options and TCP): the reach check's ``solve`` step, the
-post, the clean-room parse of the programs (``tests/posts/parsers``) and the
+post, the clean-room parse of the programs (``gluekit_testkit.parsers``) and the
 reach check on what was written. Prints, per panel and post: seams, poses,
 program lines, worst read-back error against the plan (mm, deg), the bead
 poses' distance to the simulator truth (mm), the worst difference between
@@ -17,11 +17,11 @@ Run: ``.venv/bin/python benchmarks/posts_samples.py``
 from __future__ import annotations
 
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from gluekit_testkit.parsers import parse_krl, parse_ls, parse_rapid
 from scipy.interpolate import make_lsq_spline
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
@@ -31,8 +31,6 @@ from gluekit.recipe import load_cell
 from gluekit.registry import Registry, get_registry
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
-from posts.parsers import parse_krl, parse_ls, parse_rapid  # noqa: E402
 
 
 def _fit(seam: SeamPoints) -> Curve:

@@ -7,17 +7,13 @@ and ≤ 2 s on the 5-million-point scan. Prints a table.
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "reports"))
-
-from _report_synth import SCAN_FROM_PANEL, make_state, panel_cloud
 from gluekit_plugins.reports.qa_html import plugin
+from gluekit_testkit.report_synth import SCAN_FROM_PANEL, make_state, panel_cloud
 
 from gluekit.api import Cloud, RunContext, apply_transform
 

@@ -143,7 +143,7 @@ def test_programs_parse_back_with_the_clean_room_parsers(batch) -> None:
     else a `readback` failure holds the scan); here an independent parser reads the same
     text and must find the same number of poses, all inside the robot's workspace.
     """
-    from posts.parsers import parse_krl, parse_ls, parse_rapid
+    from gluekit_testkit.parsers import parse_krl, parse_ls, parse_rapid
 
     post, out, summary = batch
     for row in summary.rows:

@@ -21,11 +21,11 @@ import pytest
 import yaml
 from gluekit_plugins.sim import PanelSpec, ScannerSpec, simulate_panel
 from gluekit_plugins.sim.writers import write_ply
+from gluekit_testkit.parsers import parse_ls
 from scipy.spatial import cKDTree
 
 from gluekit.batch import run_batch
 from gluekit.recipe import load_cell
-from tests.posts.parsers import parse_ls
 from tests.test_end_to_end import densify
 
 REPO = Path(__file__).resolve().parents[1]

@@ -1,4 +1,5 @@
-"""Every gluekit/ and plugins/ subfolder is a listed package; plugins import as gluekit_plugins."""
+"""Every gluekit/, plugins/ and testkit/ subfolder is a listed package; plugins import as
+gluekit_plugins."""
 
 from __future__ import annotations
 
@@ -17,6 +18,10 @@ def test_plugin_subpackages_are_listed() -> None:
     }
     found |= {
         ".".join(p.parent.relative_to(REPO).parts) for p in (REPO / "gluekit").rglob("__init__.py")
+    }
+    found |= {
+        "gluekit_testkit." + ".".join(p.parent.relative_to(REPO / "testkit").parts)
+        for p in (REPO / "testkit").rglob("__init__.py")
     }
     found = {f.rstrip(".") for f in found}
     assert found <= listed, f"add to pyproject packages: {sorted(found - listed)}"

@@ -84,7 +84,7 @@ def test_bad_scan_fails_cleanly(tmp_path: Path) -> None:
 
 
 def test_metres_scan_is_flagged(tmp_path: Path, sample_ply: Path) -> None:
-    from conftest import plane_with_step, write_ply
+    from gluekit_testkit.scans import plane_with_step, write_ply
 
     rpath = tmp_path / "r.yaml"
     rpath.write_text(RECIPE)

@@ -32,11 +32,12 @@ def test_finding_a_batchs_scans_imports_no_loader_module(tmp_path: Path) -> None
     code = f"""
 import sys
 from pathlib import Path
-from gluekit.batch.plan import discover
+from gluekit.batch.discovery import walk
+from gluekit.batch.plan import scan_suffixes
 from gluekit.pipeline import _loader_for
 from gluekit.registry import get_registry
 reg = get_registry()
-found = [p.name for p in discover(Path({str(tmp_path)!r}), reg)]
+found = [p.name for p in walk(Path({str(tmp_path)!r}), scan_suffixes(reg)).scans]
 chosen = _loader_for(Path({str(tmp_path / "a.ply")!r}), reg)
 print(found, chosen, sorted(m for m in sys.modules if m.startswith("gluekit_plugins.")))
 """

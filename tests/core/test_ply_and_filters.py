@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import plane_with_step, write_ply
+from gluekit_testkit.scans import plane_with_step, write_ply
 
 from gluekit.api import InputError, RunContext
 from gluekit.registry import get_plugin

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gluekit_plugins.posts.abb_rapid import plugin as abb
+from gluekit_testkit.parsers import parse_rapid
 from scipy.spatial.transform import Rotation
 
 from ._check import assert_poses_equal, planned_triggers, split_by_seam
 from .conftest import FLANGE_FROM_TCP
-from .parsers import parse_rapid
 
 
 def test_module_parses_back_equal_to_plan(robot_paths, ctx):

@@ -7,12 +7,12 @@ import re
 import numpy as np
 import pytest
 from gluekit_plugins.posts.fanuc_ls import plugin as fanuc
+from gluekit_testkit.parsers import check_ls_layout, parse_ls
 
 from gluekit.api import StageError
 
 from ._check import assert_poses_equal, planned_triggers, split_by_seam
 from .conftest import make_ctx
-from .parsers import check_ls_layout, parse_ls
 
 OPTS = {"uframe": 2, "utool": 3, "gun_do": 5, "ready_request_do": 7, "ready_di": 8, "cnt": 30}
 NAME_RE = re.compile(r"[A-Z][A-Z0-9_]{0,35}")

@@ -7,10 +7,10 @@ import re
 import numpy as np
 import pytest
 from gluekit_plugins.posts.kuka_krl import plugin as kuka
+from gluekit_testkit.parsers import parse_krl, pose_from_zyx
 
 from ._check import assert_poses_equal, planned_triggers, split_by_seam
 from .conftest import FLANGE_FROM_TCP, make_ctx
-from .parsers import parse_krl, pose_from_zyx
 
 OPTS = {"tool": 4, "base": 2, "gun_out": 11, "ready_request_out": 12, "ready_in": 13}
 

@@ -10,10 +10,9 @@ from gluekit_plugins.posts._common import sanitize_name, short_hash
 from gluekit_plugins.posts.abb_rapid import plugin as abb
 from gluekit_plugins.posts.fanuc_ls import plugin as fanuc
 from gluekit_plugins.posts.kuka_krl import plugin as kuka
+from gluekit_testkit.parsers import parse_krl, parse_ls, parse_rapid
 
 from gluekit.api import RunContext
-
-from .parsers import parse_krl, parse_ls, parse_rapid
 
 LONG = "PANEL_2026_12_16_LINE_A_STATION_3_ZSTR_"
 POSTS = {"fanuc_ls": fanuc, "kuka_krl": kuka, "abb_rapid": abb}

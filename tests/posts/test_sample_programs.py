@@ -2,7 +2,7 @@
 
 What the programs say is what the check verified: the configuration each
 pose is written with — read by the clean-room parsers and the makers' rules
-re-implemented in ``parsers/configs.py`` — selects exactly one of the arm's
+re-implemented in ``gluekit_testkit.parsers.configs`` — selects exactly one of the arm's
 inverse-kinematics solutions of the written pose, and that one is the joint
 solution the reach check chose before the post and checked after it (within
 0.01°). The flow command parses back to F = π r² V / 1000 (scaled by the cell)
@@ -20,12 +20,12 @@ import numpy as np
 import pytest
 from gluekit_plugins.checks._kin import Arm
 from gluekit_plugins.checks.robots import get_model
+from gluekit_testkit.parsers import check_ls_layout, parse_krl, parse_ls, parse_rapid
+from gluekit_testkit.parsers.configs import SELECTS
 
 from gluekit.registry import get_registry
 
 from ._samples import seam_targets
-from .parsers import check_ls_layout, parse_krl, parse_ls, parse_rapid
-from .parsers.configs import SELECTS
 
 POSTS = ["fanuc_ls", "kuka_krl", "abb_rapid"]
 REASON = "held - check reach failed at 4 place(s): unreachable; joint_limit"

@@ -13,9 +13,9 @@ from gluekit_plugins.posts.fanuc_ls import plugin as fanuc
 from gluekit_plugins.posts.kuka_krl import plugin as kuka
 from gluekit_plugins.process.bead import plugin as bead
 from gluekit_plugins.uploaders.ftp import plugin as ftp
+from gluekit_testkit.parsers import parse_krl, parse_ls, parse_rapid
 
 from ._check import assert_poses_equal
-from .parsers import parse_krl, parse_ls, parse_rapid
 
 CELLS = Path(__file__).resolve().parents[2] / "recipes" / "cells"
 POSTS = {"fanuc_ls": fanuc, "kuka_krl": kuka, "abb_rapid": abb}

@@ -16,11 +16,11 @@ import pytest
 from gluekit_plugins.posts.abb_rapid import plugin as abb
 from gluekit_plugins.posts.fanuc_ls import plugin as fanuc
 from gluekit_plugins.posts.kuka_krl import plugin as kuka
+from gluekit_testkit.parsers import check_ls_layout, parse_krl, parse_ls, parse_rapid
 
 from gluekit.api import StageError, TrackSpec, bead_indices, cut_part
 
 from ._check import assert_poses_equal
-from .parsers import check_ls_layout, parse_krl, parse_ls, parse_rapid
 
 AXIS = np.array([0.6, 0.8, 0.0])  # the base moves along this world direction
 

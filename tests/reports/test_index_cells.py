@@ -6,19 +6,16 @@ from __future__ import annotations
 
 import re
 import sqlite3
-import sys
 from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from _browser import CHROMIUM, browser_session, open_page
+from gluekit_testkit.batch import stepped_scan, write_cell, write_recipe
 
 from gluekit.batch import run_batch
 from gluekit.batch.ledger import Ledger
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from batch.conftest import stepped_scan, write_cell, write_recipe
 
 
 @pytest.fixture(scope="module")

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _browser import BROWSER_MARKS, browser_session, open_page
-from _report_synth import FAILING_LIMITS, make_state
 from gluekit_plugins.reports._scene import BACKGROUND_RGB
 from gluekit_plugins.reports.qa_html import plugin
+from gluekit_testkit.report_synth import FAILING_LIMITS, make_state
 
 from gluekit.api import CheckFailure, RunContext
 from gluekit.batch.index_page import write_index

@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import umsgpack
-from _report_synth import SCAN_FROM_PANEL, make_state, panel_cloud
 from gluekit_plugins.reports import _analysis as an
 from gluekit_plugins.reports._events import place_markers
 from gluekit_plugins.reports._guides import Placement, nice_length_mm
 from gluekit_plugins.reports._plots import joint_series
 from gluekit_plugins.reports._svg import nice_ticks
 from gluekit_plugins.reports.qa_html import QaHtmlParams, index_links, plugin
+from gluekit_testkit.report_synth import SCAN_FROM_PANEL, make_state, panel_cloud
 
 from gluekit.api import CheckReport, Cloud, RunContext, ScanState, apply_transform, htmlkit
 from gluekit.batch.index_page import panel_history, render_index, title, write_index

@@ -7,8 +7,8 @@ import html as htmllib
 import re
 from pathlib import Path
 
-from _report_synth import make_state
 from gluekit_plugins.reports.qa_html import plugin
+from gluekit_testkit.report_synth import make_state
 
 from gluekit.api import RunContext
 from gluekit.result import ScanResult, validate_result
