@@ -286,12 +286,20 @@ def _wall_rise(sl: Slabs, beta: FloatArray, k: int) -> FloatArray:
     return grouped_rise(sl.near_si[on_wall], c[on_wall], RISE_GAP_MM, k)
 
 
-def _with_edges(
-    sl: Slabs, fits: SectionFits, cfg: SectionConfig, need: dict[str, int]
-) -> tuple[SectionFits, NDArray[np.bool_], FloatArray]:
+class EdgeFits(NamedTuple):
+    """The section fits with the faces of stations without wall points put in."""
+
+    fits: SectionFits
+    """The fits, those stations' faces perpendicular to the skin at the bracketed foot."""
+    from_edge: NDArray[np.bool_]
+    """(K,) which stations' faces come from the step's edge."""
+    height_mm: FloatArray
+    """(K,) mm, the step heights the edge brackets measured (NaN where none)."""
+
+
+def _with_edges(sl: Slabs, fits: SectionFits, cfg: SectionConfig, need: dict[str, int]) -> EdgeFits:
     """Stations without wall points: the face's foot bracketed from the skin and the
-    top (``edge_bracket``). Returns the fits with those faces put in (perpendicular to
-    the skin), which stations were, and their step heights (K,) mm."""
+    top (``edge_bracket``), the face put in perpendicular to the skin."""
     k = len(fits.rms_mm)
     bare = fits.counts[:, 1] < need["wall"]
     mine = bare[sl.fit_si]  # only those stations' points
@@ -304,7 +312,7 @@ def _with_edges(
     face_c = fits.alpha[:, 0] + fits.alpha[:, 2] * edge.b_mm
     corner_abc[from_edge] = np.c_[np.zeros(k), edge.b_mm, face_c][from_edge]
     fits = dataclasses.replace(fits, beta=beta, corner_abc=corner_abc)
-    return fits, from_edge, edge.height_mm
+    return EdgeFits(fits, from_edge, edge.height_mm)
 
 
 def _corner_at(fr: StationFrames, fits: SectionFits, a: FloatArray) -> FloatArray:
@@ -383,9 +391,10 @@ def locate(
     kappa = skin.curvature_along(stations.uv, sl.frames.across)
     fits = fit_sections(sl.fit_abc, sl.fit_si, height, chain, cfg, stations.wall_window_mm, kappa)
     need = {key: max(lo, int(np.ceil(n * fraction))) for key, (n, lo) in MIN_COUNTS.items()}
-    fits, from_edge, h_edge = _with_edges(sl, fits, cfg, need)
+    edged = _with_edges(sl, fits, cfg, need)
+    fits, from_edge = edged.fits, edged.from_edge
     height = np.fmax(height, _wall_rise(sl, fits.beta, k))
-    height[from_edge] = np.fmax(height, h_edge)[from_edge]
+    height[from_edge] = np.fmax(height, edged.height_mm)[from_edge]
     fr = sl.frames
     # the corner line out to the slab's first and last wall point, at most END_REACH_MM
     a0 = fits.corner_abc[:, :1]

@@ -61,10 +61,15 @@ MARGIN_MM = 10.0
 SEARCH_MM = 10.0
 FOOT_BIN_MM = 1.0
 FOOT_MIN_POINTS = 5
+# a foot point counts when its nearest guide station is at most this much farther than
+# SEARCH_MM (the nearest station may be off along the seam, half a step at most)
+FOOT_ALONG_SLACK_MM = 1.0
 # the line's offset follows the foot points within this of it, in bins this long
-# along the seam (a bowed seam leaves its straight design by mm over a metre)
+# along the seam (a bowed seam leaves its straight design by mm over a metre), in this
+# many passes (the second about the first's estimate, not the peak's offset)
 FOLLOW_MM = 2.0
 FOLLOW_BIN_MM = 20.0
+FOLLOW_PASSES = 2
 # a stretch of data shorter than this is no find
 MIN_LENGTH_MM = 5.0
 # the relaxed share of full-density point counts (0: the floors of MIN_COUNTS)
@@ -81,18 +86,26 @@ class Expected(Protocol):
     wall_normals: FloatArray | None
 
 
-def _guide(
-    exp: Expected, lo: float, hi: float, step_mm: float
-) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    """Positions s (K,) every ``step_mm`` over [lo, hi] (within the seam), the seam's
-    points there (K, 3) and its wall normals (K, 3) or None."""
+class Guide(NamedTuple):
+    """The expected seam sampled every ``step_mm`` over a stretch, scan frame."""
+
+    s_mm: FloatArray
+    """(K,) mm, positions along the expected seam."""
+    points: FloatArray
+    """(K, 3) mm, the seam's points there."""
+    wall_normals: FloatArray | None
+    """(K, 3) unit, its wall normals there, or None when the design gives none."""
+
+
+def _guide(exp: Expected, lo: float, hi: float, step_mm: float) -> Guide:
+    """The expected seam every ``step_mm`` over [lo, hi] mm (within the seam)."""
     s_all = np.asarray(exp.s_mm, float)
     s = np.arange(max(lo, s_all[0]), min(hi, s_all[-1]) + 0.5 * step_mm, step_mm)
     pts = np.stack([np.interp(s, s_all, exp.points[:, j]) for j in range(3)], 1)
     wn = None
     if exp.wall_normals is not None:
         wn = np.stack([np.interp(s, s_all, exp.wall_normals[:, j]) for j in range(3)], 1)
-    return s, pts, wn
+    return Guide(s, pts, wn)
 
 
 def _foot_offsets(
@@ -108,7 +121,7 @@ def _foot_offsets(
         return None
     dist, k = cKDTree(uv).query(q[:, :2])
     d = np.sum((q[:, :2] - uv[k]) * normal_uv[k], 1)
-    near = (np.abs(d) <= SEARCH_MM) & (dist <= SEARCH_MM + 1.0)
+    near = (np.abs(d) <= SEARCH_MM) & (dist <= SEARCH_MM + FOOT_ALONG_SLACK_MM)
     d, k = d[near], k[near]
     bins = np.arange(-SEARCH_MM, SEARCH_MM + FOOT_BIN_MM, FOOT_BIN_MM)
     hist = np.histogram(d, bins)[0].astype(float)
@@ -130,7 +143,7 @@ def _follow(d: FloatArray, k: NDArray[np.int64], n: int, d0: float, per_bin: int
     (``FOLLOW_BIN_MM``), the median offset of the foot points within ``FOLLOW_MM`` of ``d0``
     (then of that first estimate), interpolated over bins without any."""
     line = np.full(n, d0)
-    for _ in range(2):
+    for _ in range(FOLLOW_PASSES):
         keep = np.abs(d - line[k]) <= FOLLOW_MM
         b = k[keep] // per_bin
         centres, meds = [], []
@@ -146,10 +159,11 @@ def _follow(d: FloatArray, k: NDArray[np.int64], n: int, d0: float, per_bin: int
 def _stations(sc: Scene, exp: Expected, lo: float, hi: float, chain: int, params) -> Stations:
     """Stations along the expected seam over [lo, hi] mm of its arc length, moved onto
     the wall-foot line near it; with the design's wall side when it gives one."""
-    s, pts, wn = _guide(exp, lo, hi, params.step_mm)
+    guide = _guide(exp, lo, hi, params.step_mm)
+    s, wn = guide.s_mm, guide.wall_normals
     if len(s) < 2:
         return Stations.empty()
-    uv = sc.skin.local(pts)[:, :2]
+    uv = sc.skin.local(guide.points)[:, :2]
     tan = np.gradient(uv, axis=0)
     tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-12)
     normal = np.c_[-tan[:, 1], tan[:, 0]]

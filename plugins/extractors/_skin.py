@@ -302,7 +302,13 @@ def _als_fit(surf: _Surface, uv: FloatArray, z: FloatArray, p_above: float, trim
         w = _als_weights(z - b @ surf.coef, p_above, trim_mm)
 
 
+#: Coefficients of a quadratic surface h(u, v) (``_quadratic``): also the fewest points
+#: that fix one, so a RANSAC sample's size.
+QUADRATIC_TERMS = 6
+
+
 def _quadratic(uv: FloatArray, scale: float) -> FloatArray:
+    """(N, QUADRATIC_TERMS) the quadratic's terms 1, u, v, u², uv, v² at uv / scale."""
     u, v = uv[:, 0] / scale, uv[:, 1] / scale
     return np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v])
 
@@ -322,11 +328,11 @@ def _lower_quadratic(
     for the skin side, low for the stringers' tops)."""
     x = _quadratic(uv, scale)
     n = len(h)
-    if n < 6:
-        return np.zeros(6), 0.0
+    if n < QUADRATIC_TERMS:
+        return np.zeros(QUADRATIC_TERMS), 0.0
     rng = np.random.default_rng(0)
-    picks = np.array([rng.choice(n, 6, replace=False) for _ in range(trials)])
-    best, best_score = np.zeros(6), -np.inf
+    picks = np.array([rng.choice(n, QUADRATIC_TERMS, replace=False) for _ in range(trials)])
+    best, best_score = np.zeros(QUADRATIC_TERMS), -np.inf
     for lo in range(0, trials, RANSAC_BATCH):
         sub = picks[lo : lo + RANSAC_BATCH]
         coefs = np.array([np.linalg.lstsq(x[p], h[p], rcond=None)[0] for p in sub])
@@ -338,7 +344,7 @@ def _lower_quadratic(
             best, best_score = coefs[k], float(score[k])
     for _ in range(REFINE_ITERATIONS):  # refine on the inliers
         inl = np.abs(h - x @ best) <= SKIN_BAND_MM
-        if np.count_nonzero(inl) >= 6:
+        if np.count_nonzero(inl) >= QUADRATIC_TERMS:
             best = np.linalg.lstsq(x[inl], h[inl], rcond=None)[0]
     return best, best_score / n
 
