@@ -156,13 +156,6 @@ def judge(
     return out
 
 
-def age_days(cal: CalibrationFile, now: dt.datetime | None = None) -> float | None:
-    """Days since the file was made (None without a date)."""
-    if cal.date is None:
-        return None
-    return ((now or dt.datetime.now(dt.UTC)) - cal.date).total_seconds() / 86400.0
-
-
 def calibration_age_days(date_text: str | None, now: dt.datetime | None = None) -> float | None:
     """Days since an ISO 8601 date (a calibration file's ``date``), None without one."""
     when = _date(date_text)

@@ -112,18 +112,6 @@ def _keep_lines(xs: FloatArray, sc: ScannerSpec, rng: np.random.Generator) -> ND
     return keep
 
 
-def scan_pass(
-    scene: object,
-    shape: PanelShape,
-    stringer: int,
-    tilt_deg: float,
-    sc: ScannerSpec,
-    rng: np.random.Generator,
-) -> PassScan:
-    """Simulate one whole pass along stringer ``stringer`` at ``tilt_deg`` (no artefacts)."""
-    return join_chunks(list(pass_chunks(scene, shape, stringer, tilt_deg, sc, rng)))
-
-
 def join_chunks(chunks: list[PassScan]) -> PassScan:
     """One ``PassScan`` from the chunks of a pass (in order)."""
     if len(chunks) == 1:
