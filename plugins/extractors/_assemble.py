@@ -32,6 +32,8 @@ END_POINT_SHARE = 0.3
 SUSPECT_SHARE = 0.1
 SUSPECT_HALF = 3
 SUSPECT_MIN_MM = 5.0
+# the warning about a contaminated seam lists this many stretches, then counts the rest
+SUSPECT_LISTED = 5
 
 
 @dataclass(frozen=True)
@@ -167,8 +169,9 @@ def warn_suspect(ctx: RunContext, sid: str, pp: PartPoints) -> None:
         return
     total = float(np.sum(np.linalg.norm(np.diff(pp.points, axis=0), axis=1)))
     bad = float(np.sum(pp.suspect_mm[:, 1] - pp.suspect_mm[:, 0]))
-    where = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in pp.suspect_mm[:5])
-    more = f" and {len(pp.suspect_mm) - 5} more" if len(pp.suspect_mm) > 5 else ""
+    where = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in pp.suspect_mm[:SUSPECT_LISTED])
+    extra = len(pp.suspect_mm) - SUSPECT_LISTED
+    more = f" and {extra} more" if extra > 0 else ""
     ctx.warn(
         f"corner: seam {sid}: support looks contaminated over {bad:.0f} mm "
         f"({bad / max(total, 1e-9):.0%} of it; at s = {where}{more} mm): points behind a "

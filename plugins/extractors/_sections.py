@@ -77,6 +77,9 @@ TILT_MIN_STATIONS = 10
 PRIOR_POINTS = 5.0
 # ... and its turn along the seam (β1 → 0) a tenth of that many spread over the slab
 ALONG_PRIOR_SHARE = 0.1
+# a station's tangent shorter than this (its neighbours on one spot, or along the skin
+# normal) is no direction: the station takes a fixed one across the normal instead
+MIN_TANGENT_NORM = 1e-9
 
 
 @dataclass(frozen=True)
@@ -146,7 +149,7 @@ def frames(origin: FloatArray, normal: FloatArray, chain: Idx) -> StationFrames:
     tan -= np.sum(tan * normal, 1, keepdims=True) * normal
     norm = np.linalg.norm(tan, axis=1, keepdims=True)
     fallback = np.cross(normal, [0.0, 0.0, 1.0]) + np.cross(normal, [0.0, 1.0, 0.0])
-    tan = np.where(norm > 1e-9, tan / np.maximum(norm, 1e-12), fallback)
+    tan = np.where(norm > MIN_TANGENT_NORM, tan / np.maximum(norm, 1e-12), fallback)
     tan /= np.linalg.norm(tan, axis=1, keepdims=True)
     return StationFrames(origin, tan, np.cross(normal, tan), normal)
 

@@ -77,6 +77,9 @@ BELOW_TRIM_FACTOR = 4.0
 # per coefficient: light, the knot spacing sets the deformation followed; it steadies
 # the coefficients that little data reaches
 SMOOTHING = 1e-3
+# and a ridge this share of that weight on every coefficient, so that the system stays
+# positive definite where neither data nor the curvature penalty fixes a coefficient
+RIDGE_SHARE = 1e-9
 # the height field's knots are at least this far apart (panel deformation, not detail)
 MIN_KNOT_MM = 20.0
 # the spline starts as the quadratic sampled on a grid this fine
@@ -221,7 +224,7 @@ class _Surface:
         du, dv = _second_diff(nu), _second_diff(nv)
         pen = sparse.kron(du.T @ du, sparse.eye(nv)) + sparse.kron(sparse.eye(nu), dv.T @ dv)
         lam = SMOOTHING * max(float(lhs.diagonal().mean()), 1e-12)
-        lhs = lhs + lam * pen + 1e-9 * lam * sparse.eye(nu * nv)
+        lhs = lhs + lam * pen + RIDGE_SHARE * lam * sparse.eye(nu * nv)
         # sparse (banded) solve: a dense LAPACK solve of this small system can take
         # ~0.2 s when multithreaded OpenBLAS competes with other processes for the cores
         self.coef = spsolve(lhs.tocsc(), bw.T @ z)
