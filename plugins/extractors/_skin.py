@@ -77,6 +77,9 @@ BELOW_TRIM_FACTOR = 4.0
 # per coefficient: light, the knot spacing sets the deformation followed; it steadies
 # the coefficients that little data reaches
 SMOOTHING = 1e-3
+# and a ridge this share of that weight on every coefficient, so that the system stays
+# positive definite where neither data nor the curvature penalty fixes a coefficient
+RIDGE_SHARE = 1e-9
 # the height field's knots are at least this far apart (panel deformation, not detail)
 MIN_KNOT_MM = 20.0
 # the spline starts as the quadratic sampled on a grid this fine
@@ -221,7 +224,7 @@ class _Surface:
         du, dv = _second_diff(nu), _second_diff(nv)
         pen = sparse.kron(du.T @ du, sparse.eye(nv)) + sparse.kron(sparse.eye(nu), dv.T @ dv)
         lam = SMOOTHING * max(float(lhs.diagonal().mean()), 1e-12)
-        lhs = lhs + lam * pen + 1e-9 * lam * sparse.eye(nu * nv)
+        lhs = lhs + lam * pen + RIDGE_SHARE * lam * sparse.eye(nu * nv)
         # sparse (banded) solve: a dense LAPACK solve of this small system can take
         # ~0.2 s when multithreaded OpenBLAS competes with other processes for the cores
         self.coef = spsolve(lhs.tocsc(), bw.T @ z)
@@ -302,7 +305,13 @@ def _als_fit(surf: _Surface, uv: FloatArray, z: FloatArray, p_above: float, trim
         w = _als_weights(z - b @ surf.coef, p_above, trim_mm)
 
 
+#: Coefficients of a quadratic surface h(u, v) (``_quadratic``): also the fewest points
+#: that fix one, so a RANSAC sample's size.
+QUADRATIC_TERMS = 6
+
+
 def _quadratic(uv: FloatArray, scale: float) -> FloatArray:
+    """(N, QUADRATIC_TERMS) the quadratic's terms 1, u, v, u², uv, v² at uv / scale."""
     u, v = uv[:, 0] / scale, uv[:, 1] / scale
     return np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v])
 
@@ -322,11 +331,11 @@ def _lower_quadratic(
     for the skin side, low for the stringers' tops)."""
     x = _quadratic(uv, scale)
     n = len(h)
-    if n < 6:
-        return np.zeros(6), 0.0
+    if n < QUADRATIC_TERMS:
+        return np.zeros(QUADRATIC_TERMS), 0.0
     rng = np.random.default_rng(0)
-    picks = np.array([rng.choice(n, 6, replace=False) for _ in range(trials)])
-    best, best_score = np.zeros(6), -np.inf
+    picks = np.array([rng.choice(n, QUADRATIC_TERMS, replace=False) for _ in range(trials)])
+    best, best_score = np.zeros(QUADRATIC_TERMS), -np.inf
     for lo in range(0, trials, RANSAC_BATCH):
         sub = picks[lo : lo + RANSAC_BATCH]
         coefs = np.array([np.linalg.lstsq(x[p], h[p], rcond=None)[0] for p in sub])
@@ -338,7 +347,7 @@ def _lower_quadratic(
             best, best_score = coefs[k], float(score[k])
     for _ in range(REFINE_ITERATIONS):  # refine on the inliers
         inl = np.abs(h - x @ best) <= SKIN_BAND_MM
-        if np.count_nonzero(inl) >= 6:
+        if np.count_nonzero(inl) >= QUADRATIC_TERMS:
             best = np.linalg.lstsq(x[inl], h[inl], rcond=None)[0]
     return best, best_score / n
 

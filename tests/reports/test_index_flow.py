@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 from _browser import CHROMIUM, browser_session, open_page
-from _report_synth import make_state
 from gluekit_plugins.reports.qa_html import plugin
+from gluekit_testkit.report_synth import make_state
 
 from gluekit.api import RunContext, htmlkit
 from gluekit.batch.index_page import render_index, write_index

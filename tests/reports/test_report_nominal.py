@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import umsgpack
-from _report_synth import LENGTH_MM, SCAN_FROM_PANEL, design_layout, make_state
 from gluekit_plugins.reports import _scene
 from gluekit_plugins.reports._analysis import skin_heights
 from gluekit_plugins.reports._events import compute_deviations, place_markers
@@ -27,6 +26,7 @@ from gluekit_plugins.reports._scene import (
 )
 from gluekit_plugins.reports._viewer import static_view
 from gluekit_plugins.reports.qa_html import plugin
+from gluekit_testkit.report_synth import LENGTH_MM, SCAN_FROM_PANEL, design_layout, make_state
 
 from gluekit.api import RunContext, apply_transform, invert_transform
 from gluekit.result import validate_result
