@@ -7,10 +7,8 @@ from gluekit import htmlkit
 from gluekit.atomic import open_atomic, write_bytes, write_text
 from gluekit.calibration import calibration_transform, fixture_placement, read_placement_file
 from gluekit.errors import InputError, PluginError, RecipeError, StageError
-from gluekit.grid import group_means, voxel_firsts, voxel_groups
-from gluekit.parts import bead_indices, cut_part, part_span
-from gluekit.plugin import KINDS, Message, NoParams, Params, Plugin, RunContext, ScanState
-from gluekit.rotations import (
+from gluekit.geometry.grid import group_means, voxel_firsts, voxel_groups
+from gluekit.geometry.rotations import (
     abb_quaternion_from_rotation,
     fanuc_wpr_deg_from_rotation,
     kuka_abc_deg_from_rotation,
@@ -19,14 +17,16 @@ from gluekit.rotations import (
     rotation_from_fanuc_wpr_deg,
     rotation_from_kuka_abc_deg,
 )
-from gluekit.scanpath_model import ScanPathFile
-from gluekit.transforms import (
+from gluekit.geometry.transforms import (
     apply_transform,
     check_rigid,
     invert_transform,
     make_transform,
     rotation_about,
 )
+from gluekit.parts import bead_indices, cut_part, part_span
+from gluekit.plugin import KINDS, Message, NoParams, Params, Plugin, RunContext, ScanState
+from gluekit.scanpath_model import ScanPathFile
 from gluekit.types import (
     SCAN_PASS,
     ArmPosture,

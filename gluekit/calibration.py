@@ -26,7 +26,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from gluekit.errors import RecipeError
-from gluekit.transforms import check_rigid
+from gluekit.geometry.transforms import check_rigid
 from gluekit.yamlpos import load_yaml, load_yaml_data
 
 KINDS = ("flange_from_tcp", "robot_from_tracker")

@@ -45,6 +45,7 @@ from gluekit.calibration import (
     read_placement_file,
 )
 from gluekit.errors import InputError, PluginError, Problem, RecipeError, excerpt
+from gluekit.geometry.transforms import check_rigid
 from gluekit.layout import (
     STATION_OVERLAP_MM,
     StationSpec,
@@ -57,7 +58,6 @@ from gluekit.plugin import Params, field_bounds, field_type_name
 from gluekit.registry import Registry, get_registry
 from gluekit.scanpath_model import CellScanner, ScannerBlock, read_mount_file
 from gluekit.stages import DEFAULT_PLUGINS, LIST_STAGES, RENAMED_KEYS, SINGLE_STAGES
-from gluekit.transforms import check_rigid
 from gluekit.trust import Trust, is_under
 from gluekit.types import TrackSpec
 from gluekit.yamlpos import KeyPath, Marks, load_yaml_raw, read_limited

@@ -25,7 +25,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from gluekit.transforms import check_rigid
+from gluekit.geometry.transforms import check_rigid
 
 SCANPATH_SCHEMA = "gluekit.scanpath/1"
 Matrix4 = list[list[float]]

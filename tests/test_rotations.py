@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from gluekit.rotations import (
+from gluekit.geometry.rotations import (
     abb_quaternion_from_rotation,
     fanuc_wpr_deg_from_rotation,
     kuka_abc_deg_from_rotation,

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from gluekit.geometry.transforms import apply_transform
 from gluekit.inspection.result import (
     DefectEntry,
     FlowCorrection,
@@ -24,7 +25,6 @@ from gluekit.inspection.result import (
     Stations,
 )
 from gluekit.result import clean
-from gluekit.transforms import apply_transform
 from gluekit.types import Defect, Inspection, Registration, SeamInspection
 
 #: A flow factor this far from 1 is suggested on the page.

@@ -3,7 +3,7 @@
 Each ``parse_*`` raises ``lark.exceptions.LarkError`` on a syntax error and
 returns plain data: statements in order, each a (kind, values) tuple, and the
 position table. Poses are rebuilt here with scipy, independently of
-``gluekit.rotations``.
+``gluekit.geometry.rotations``.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ from gluekit_plugins.sim.nozzle import poses_csv
 from gluekit.api import apply_transform, invert_transform
 from gluekit.calibrate import main, read_poses_csv
 from gluekit.errors import InputError
-from gluekit.rotations import (
+from gluekit.geometry.rotations import (
     abb_quaternion_from_rotation,
     rotation_from_fanuc_wpr_deg,
     rotation_from_kuka_abc_deg,

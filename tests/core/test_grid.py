@@ -1,11 +1,11 @@
-"""gluekit.grid's voxel grouping against the plain np.unique grouping of the same cubes."""
+"""gluekit.geometry.grid's voxel grouping against the plain np.unique grouping of the same cubes."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from gluekit.grid import _cell_keys, voxel_firsts, voxel_groups
+from gluekit.geometry.grid import _cell_keys, voxel_firsts, voxel_groups
 
 
 def reference(points: np.ndarray, edge_mm: float, origin_mm: np.ndarray):

@@ -12,10 +12,10 @@ from gluekit_plugins.loaders import ply
 from gluekit_plugins.sim import PanelSpec, StringerSpec, simulate_panel
 
 from gluekit.api import Cloud, InspectionJob, RunContext, StageError, apply_transform
+from gluekit.geometry.transforms import make_transform, rotation_about
 from gluekit.inspection.cli import main
 from gluekit.inspection.inputs import plan_curves, planned, read_plan
 from gluekit.inspection.run import inspect_scan
-from gluekit.transforms import make_transform, rotation_about
 
 from ._inspect_pair import Pair, copy_plan, load, write_scan
 

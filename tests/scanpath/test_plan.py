@@ -11,9 +11,9 @@ from gluekit_plugins.sim.scanner import pass_rays
 from gluekit_plugins.sim.spec import ScannerSpec, SkinSpec, StringerSpec
 from scipy.spatial import cKDTree
 
+from gluekit.geometry.transforms import apply_transform
 from gluekit.scanpath_model import ScannerBlock
 from gluekit.scanpath_plan import MERGE_MM, pass_poses, plan_lanes
-from gluekit.transforms import apply_transform
 from gluekit.types import NominalLayout, NominalSeam
 
 BLOCK = ScannerBlock(flange_from_scanner=np.eye(4).tolist())

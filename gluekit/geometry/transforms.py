@@ -3,7 +3,7 @@
 Compose with ``@`` where the inner names match:
 ``robot_from_tcp = robot_from_tracker @ tracker_from_tcp``.
 Robot Euler conventions (FANUC WPR, KUKA ABC, ABB quaternions) live in
-``gluekit.rotations``.
+``gluekit.geometry.rotations``.
 """
 
 from __future__ import annotations
