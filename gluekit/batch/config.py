@@ -17,9 +17,23 @@ An after-scan is a scan whose name (file stem, or bag folder name) ends in the
 ``z-12`` (any suffix), and the batch inspects it against that scan's plan instead of
 planning it (``gluekit.batch.inspections``).
 
-A sidecar ``<scan-stem>.gluekit.yaml`` is ``{gluekit: 1, recipe: PATH}`` and may name
-the scan's cell(s) too (``cell: PATH`` or ``cells: [PATH, ...]``), nothing else. The
-cells of a scan: its sidecar's, else its rule's, else ``--cell`` (repeatable), else
+A sidecar ``<scan-stem>.gluekit.yaml`` next to a scan says what to do with it, and wins
+over ``batch.yaml`` (its rules and its ``inspect:`` suffix). Either it plans the scan::
+
+    gluekit: 1
+    recipe: ../recipes/z.yaml   # and optionally cell: PATH or cells: [PATH, ...]
+
+or it makes the scan an after-scan and pairs it with the panel's bare scan, whose plans
+(this batch's or an earlier one's in the same OUT) it is inspected against::
+
+    gluekit: 1
+    inspect: {plan_of: ../bare/z-12.ply}   # the suffix may be left out: ../bare/z-12
+
+``plan_of`` lies inside the batch folder; it need not exist any more when an earlier
+batch planned it (the ledger keeps its id). An after-scan is inspected with its plan's
+recipe and cell, so ``inspect:`` goes with no ``recipe``/``cell``/``cells``. Nothing else
+is allowed: an unknown key is refused naming the file, line and key. The cells of a
+scan: its sidecar's, else its rule's, else ``--cell`` (repeatable), else
 ``batch.yaml``'s. A cell named from inside the scan folder is trusted like a recipe
 named from there: it may not add plugin folders. Paths resolve relative to the file that
 names them. Every pointer is checked by
@@ -28,11 +42,13 @@ names them. Every pointer is checked by
 
 A problem in ``batch.yaml`` (unknown key: "did you mean"; a rule's recipe that does not
 validate) stops the batch before any scan (exit 2): it is the batch's configuration.
-A sidecar's problem concerns its scan only.
+A sidecar's problem concerns its scan only: a scan to plan is skipped with the reason, an
+after-scan (its sidecar has an ``inspect:`` key, or its name the suffix) fails alone.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,7 +65,8 @@ INSPECT_KEYS = ("suffix",)
 #: What ends an after-scan's name by default (``z-12-after.ply`` inspects ``z-12``).
 AFTER_SUFFIX = "-after"
 RULE_KEYS = ("glob", "recipe", "cell", "cells")
-SIDECAR_KEYS = ("gluekit", "recipe", "cell", "cells")
+SIDECAR_KEYS = ("gluekit", "recipe", "cell", "cells", "inspect")
+SIDECAR_INSPECT_KEYS = ("plan_of",)
 
 
 @dataclass(frozen=True)
@@ -192,40 +209,120 @@ def read_batch_file(folder: Path) -> BatchFile:
     return BatchFile(path, tuple(rules), cells, tuple(where), tuple(cell_lines), suffix)
 
 
-def read_sidecar(path: Path) -> tuple[Path, tuple[Path, ...]]:
-    """The recipe and cells a sidecar names, resolved (RecipeError: the sidecar is bad).
+@dataclass(frozen=True)
+class Sidecar:
+    """A validated sidecar (module docstring): a scan to plan with ``recipe`` (and
+    ``cells``), or an after-scan to inspect against the plans of ``plan_of``."""
+
+    path: Path
+    recipe: Path | None = None  # absolute; checked as a pointer when loaded
+    cells: tuple[Path, ...] = ()
+    plan_of: Path | None = None  # absolute and normalised (not resolved: links stay)
+
+
+class SidecarError(RecipeError):
+    """A sidecar that does not validate; ``after``: it has an ``inspect:`` key (it was
+    meant to pair an after-scan, whose inspection then fails)."""
+
+    def __init__(self, problems: list[Problem], after: bool) -> None:
+        super().__init__(problems)
+        self.after = after
+
+
+def read_sidecar(path: Path) -> Sidecar:
+    """The sidecar at ``path`` validated, its paths resolved (SidecarError: it is bad).
 
     Why strict: a sidecar sits with the scans, where anyone who drops a scan may
-    write; it holds only ``gluekit``, ``recipe`` and ``cell``/``cells`` (never plugin
-    folders). What it names is checked as a pointer when loaded
+    write; it holds only ``gluekit``, ``recipe`` and ``cell``/``cells``, or ``inspect``
+    (never plugin folders). What it names is checked as a pointer when loaded
     (``RecipeBook.get(..., pointer=True)``): a bad one fails its scan.
     """
-    check_pointer(path, "sidecar")
+    try:
+        check_pointer(path, "sidecar")
+    except RecipeError as err:
+        raise SidecarError(err.problems, after=False) from err
     data, marks = load_yaml(path)
-    if not isinstance(data, dict) or not isinstance(data.get("recipe"), str):
-        raise RecipeError([marks.problem((), "expected a mapping with 'recipe': PATH")])
-    extra = sorted(str(k) for k in data if k not in SIDECAR_KEYS)
-    if extra:
-        raise RecipeError(
-            [
-                marks.problem(
-                    (extra[0],),
-                    f"unknown key {excerpt(extra[0])!r}; a sidecar holds only 'recipe' "
-                    "and 'cell'/'cells'"
-                    + (
-                        " (plugin_paths are never read from the scan folder)"
-                        if "plugin_paths" in extra
-                        else ""
-                    ),
-                )
-            ]
-        )
+    after = isinstance(data, dict) and "inspect" in data
+    try:
+        if after:
+            return _inspect_sidecar(path, data, marks)
+        return _recipe_sidecar(path, data, marks)
+    except RecipeError as err:
+        raise SidecarError(err.problems, after) from err
+
+
+def _sidecar_extra(data: dict[str, Any], allowed: tuple[str, ...], marks: Marks) -> None:
+    extra = sorted(str(k) for k in data if k not in allowed)
+    if not extra:
+        return
+    holds = (
+        "'inspect' (an after-scan)"
+        if "inspect" in allowed
+        else "'recipe' and 'cell'/'cells' (a scan to plan), or 'inspect' (an after-scan)"
+    )
+    raise RecipeError(
+        [
+            marks.problem(
+                (extra[0],),
+                f"unknown key {excerpt(extra[0])!r}{suggest(extra[0], list(SIDECAR_KEYS))}; "
+                f"a sidecar holds only {holds}"
+                + (
+                    " (plugin_paths are never read from the scan folder)"
+                    if "plugin_paths" in extra
+                    else ""
+                ),
+            )
+        ]
+    )
+
+
+def _recipe_sidecar(path: Path, data: Any, marks: Marks) -> Sidecar:
+    expected = "expected a mapping with 'recipe': PATH (or 'inspect':)"
+    if not isinstance(data, dict):
+        raise RecipeError([marks.problem((), expected)])
+    _sidecar_extra(data, ("gluekit", "recipe", "cell", "cells"), marks)
+    if not isinstance(data.get("recipe"), str):
+        raise RecipeError([marks.problem((), expected)])
     if not data["recipe"].strip():
         raise RecipeError([marks.problem(("recipe",), "expected the path of a recipe file")])
     cells, problems = _cells(path.parent, data, marks, ())
     if problems:
         raise RecipeError(problems)
-    return (path.parent / data["recipe"]).absolute(), cells
+    return Sidecar(path, (path.parent / data["recipe"]).absolute(), cells)
+
+
+def _inspect_sidecar(path: Path, data: dict[str, Any], marks: Marks) -> Sidecar:
+    both = next((k for k in ("recipe", "cell", "cells") if k in data), None)
+    if both is not None:
+        raise RecipeError(
+            [
+                marks.problem(
+                    (both,),
+                    f"{both!r} with 'inspect': an after-scan is inspected with its plan's "
+                    "recipe and cell; give either 'recipe' (plan this scan) or 'inspect'",
+                )
+            ]
+        )
+    _sidecar_extra(data, ("gluekit", "inspect"), marks)
+    raw = data["inspect"]
+    if not isinstance(raw, dict):
+        raise RecipeError(
+            [marks.problem(("inspect",), "expected {plan_of: SCAN}, the panel's bare scan")]
+        )
+    problems = _unknown(raw, SIDECAR_INSPECT_KEYS, ("inspect",), marks)
+    target = raw.get("plan_of")
+    if not isinstance(target, str) or not target.strip():
+        problems.append(
+            marks.problem(
+                ("inspect", "plan_of") if "plan_of" in raw else ("inspect",),
+                "expected plan_of: the path of the panel's bare scan (relative to this "
+                f"sidecar), got {excerpt(repr(target))}",
+            )
+        )
+    if problems:
+        raise RecipeError(problems)
+    where = Path(os.path.normpath((path.parent / str(target)).absolute()))
+    return Sidecar(path, plan_of=where)
 
 
 class RecipeBook:

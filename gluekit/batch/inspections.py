@@ -1,8 +1,13 @@
 """Batch inspections: each after-scan measured against its panel's plan (issue 16).
 
-Pairing (``gluekit.batch.before_of``; the suffix is ``batch.yaml``'s ``inspect:``,
-``-after`` by default): ``DIR/a/z-12-after.ply`` is the sealed panel whose bare scan
-is ``DIR/a/z-12.<any suffix>``. Its plans are that scan's ``OUT/<id>/result.json``
+Pairing (``gluekit.batch.plan``): the after-scan's sidecar ``<stem>.gluekit.yaml``,
+``{gluekit: 1, inspect: {plan_of: SCAN}}``, names the panel's bare scan (relative to
+the sidecar, inside DIR, its suffix optional); without a sidecar, the name does
+(``gluekit.batch.before_of``; the suffix is ``batch.yaml``'s ``inspect:``, ``-after`` by
+default): ``DIR/a/z-12-after.ply`` is the sealed panel whose bare scan is
+``DIR/a/z-12.<any suffix>``. The sidecar wins over the name. A bad sidecar (unknown key,
+``plan_of`` outside DIR or naming the after-scan itself) fails that inspection alone,
+with the sidecar's file, line and key. Its plans are that scan's ``OUT/<id>/result.json``
 (one cell) or every ``OUT/<id>/<cell>/result.json`` (several cells), planned by this
 batch or an earlier one into the same OUT (the id is this batch's or the ledger's).
 After-scans are never planned.
@@ -29,10 +34,11 @@ from __future__ import annotations
 import traceback
 from dataclasses import dataclass
 from functools import partial
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from gluekit.batch.ledger import utc_now
+from gluekit.batch.plan import bare_rel
 from gluekit.errors import GluekitError
 from gluekit.recipe import sha256_file
 from gluekit.registry import Registry, get_registry
@@ -87,16 +93,11 @@ def find_plans(out: Path, plan_id: str) -> list[Path]:
     )
 
 
-def _bare(rel: str) -> str:
-    p = PurePosixPath(rel)
-    return p.with_suffix("").as_posix() if p.suffix else rel
-
-
 def plan_id(item: BatchItem, ids: dict[str, str], known: dict[str, str]) -> str | None:
     """The id of the scan ``item`` was sealed after: this batch's, else the ledger's."""
     for table in (ids, known):
         for rel, sid in sorted(table.items()):
-            if rel != item.rel and _bare(rel) == item.before:
+            if rel != item.rel and bare_rel(rel) == item.before:
                 return sid
     return None
 
@@ -216,6 +217,9 @@ def run_inspections(
             overrides=tuple(run.overrides),
             plugin_folders=tuple(str(f) for f in run.registry.folders()),
         )
+        if item.skip_reason:  # its sidecar is bad: this inspection fails, the batch goes on
+            _failed(run, item, failure_row(task, item.skip_reason))
+            continue
         pid = plan_id(item, ids, known)
         plans = find_plans(Path(task.out), pid) if pid else []
         if not plans:
@@ -254,6 +258,13 @@ def _missing(run: BatchRun, task: InspectTask, item: BatchItem, pid: str | None)
         )
     else:
         why = f"no plan to inspect against: {Path(run.out) / pid}/result.json is missing"
-    row = {**failure_row(task, why, retry=True), "rel": item.rel, "resumed": False}
+    if item.paired_by:
+        why += f" (paired by its sidecar {item.paired_by})"
+    _failed(run, item, failure_row(task, why, retry=True))
+
+
+def _failed(run: BatchRun, item: BatchItem, row: dict[str, Any]) -> None:
+    """Record and list an inspection that failed before it ran (nothing written)."""
+    row = {**row, "rel": item.rel, "resumed": False}
     run._record(item.rel, row, utc_now())
     run._row(row)

@@ -12,7 +12,16 @@ as ``skipped NAME: reason``. The recipe of a scan comes from, in order:
    cell: PATH}``;
 3. ``--recipe``.
 
-A scan none of these names is listed as skipped with the reason. Paths in a sidecar or
+A scan none of these names is listed as skipped with the reason. After-scans are not
+planned but inspected (``gluekit.batch.inspections``); which scan's plans each is paired
+with comes from, in order:
+
+1. its sidecar: ``{gluekit: 1, inspect: {plan_of: SCAN}}`` (SCAN relative to the sidecar,
+   inside DIR; a sidecar naming a recipe instead plans the scan, whatever its name);
+2. its name: it ends in ``batch.yaml``'s ``inspect:`` suffix (``-after`` by default)
+   and pairs with the scan of that name without the suffix (``before_of``).
+
+A bad sidecar of an after-scan fails that inspection alone. Paths in a sidecar or
 batch file resolve relative to that file (``gluekit.batch.config``). Before the first
 scan, the batch validates what it can (exit 2 on a problem): the output and scan
 folders do not overlap, ``--set``, the cell, ``--recipe``, ``batch.yaml`` and every
@@ -34,10 +43,17 @@ import fcntl
 import fnmatch
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import IO, Any
 
-from gluekit.batch.config import BatchFile, RecipeBook, read_batch_file, read_sidecar
+from gluekit.batch.config import (
+    BatchFile,
+    RecipeBook,
+    Sidecar,
+    SidecarError,
+    read_batch_file,
+    read_sidecar,
+)
 from gluekit.batch.discovery import Skip, walk
 from gluekit.batch.ledger import Ledger
 from gluekit.errors import GluekitError, Problem, RecipeError
@@ -61,6 +77,7 @@ class BatchItem:
     pointer: bool = False  # the recipe is named by a sidecar (checked when loaded)
     cells: tuple[Path, ...] = ()  # the scan's own cells (sidecar or rule); () = the batch's
     before: str = ""  # an after-scan: the rel path of its panel's scan, without suffix
+    paired_by: str = ""  # an after-scan: its sidecar's path, or "" (the name's suffix)
 
 
 @dataclass
@@ -103,16 +120,57 @@ def discover(folder: Path, registry: Registry, exclude: Path | None = None) -> l
     return walk(folder, scan_suffixes(registry), exclude).scans
 
 
+def sidecar_of(scan: Path) -> Path | None:
+    """The scan's sidecar ``<stem>.gluekit.yaml`` next to it, if there is one."""
+    stems = dict.fromkeys([scan_stem(scan), scan.stem])  # a bag folder: "x.bag2" or "x"
+    return next((s for n in stems if (s := scan.with_name(f"{n}.gluekit.yaml")).is_file()), None)
+
+
+def _from_sidecar(scan: Path, folder: Path, path: Path, suffix: str | None) -> BatchItem:
+    """The scan as its sidecar says: to plan (``recipe``), or an after-scan (``inspect``;
+    ``skip_reason`` set when its sidecar is bad: that inspection fails)."""
+    rel = scan.relative_to(folder).as_posix()
+    try:
+        side = read_sidecar(path)
+    except SidecarError as err:
+        why = f"bad sidecar: {err}"
+        if err.after or before_of(scan, folder, suffix) is not None:
+            return BatchItem(scan, None, why, rel, paired_by=str(path))
+        return BatchItem(scan, None, why, rel)
+    if side.plan_of is None:
+        return BatchItem(scan, side.recipe, "", rel, pointer=True, cells=side.cells)
+    why = _plan_of_problem(side, side.plan_of, scan, folder)
+    return BatchItem(scan, rel=rel, skip_reason=why, before=_panel_rel(side.plan_of, folder),
+                     paired_by=str(path))  # fmt: skip
+
+
+def bare_rel(rel: str) -> str:
+    """A scan's rel path without its suffix: ``a/z-12.ply`` → ``a/z-12`` (how a panel's
+    scan is named by its after-scans: whatever format it was written in)."""
+    p = PurePosixPath(rel)
+    return p.with_suffix("").as_posix() if p.suffix else rel
+
+
+def _panel_rel(plan_of: Path, folder: Path) -> str:
+    """The rel path (without suffix) of the scan ``plan_of`` names; "" outside ``folder``."""
+    rel = Path(os.path.relpath(plan_of, os.path.normpath(folder.absolute())))
+    if not rel.parts or rel.parts[0] == ".." or rel.is_absolute():
+        return ""
+    return bare_rel(rel.as_posix())
+
+
+def _plan_of_problem(side: Sidecar, plan_of: Path, scan: Path, folder: Path) -> str:
+    """Why a sidecar's ``plan_of`` cannot be paired with, or ""."""
+    where = f"bad sidecar: {side.path}: inspect.plan_of"
+    if not _panel_rel(plan_of, folder):
+        return f"{where}: {plan_of} lies outside the batch folder {folder}"
+    if plan_of == Path(os.path.normpath(scan.absolute())):
+        return f"{where}: names this after-scan itself, not the panel's bare scan"
+    return ""
+
+
 def _choose(scan: Path, folder: Path, rules: tuple, default: Path | None) -> BatchItem:
     rel = scan.relative_to(folder).as_posix()
-    stems = dict.fromkeys([scan_stem(scan), scan.stem])  # a bag folder: "x.bag2" or "x"
-    sidecar = next((s for n in stems if (s := scan.with_name(f"{n}.gluekit.yaml")).is_file()), None)
-    if sidecar is not None:
-        try:
-            recipe_path, cells = read_sidecar(sidecar)
-            return BatchItem(scan, recipe_path, "", rel, pointer=True, cells=cells)
-        except RecipeError as err:
-            return BatchItem(scan, None, f"bad sidecar: {err}", rel)
     match = next(
         (r for r in rules if fnmatch.fnmatch(rel, r.glob) or fnmatch.fnmatch(scan.name, r.glob)),
         None,
@@ -138,6 +196,11 @@ def plan(
     found = walk(folder, scan_suffixes(registry), exclude)
     items, after = [], []
     for scan in found.scans:
+        sidecar = sidecar_of(scan)
+        if sidecar is not None:  # the sidecar wins over batch.yaml
+            item = _from_sidecar(scan, folder, sidecar, config.after_suffix)
+            (after if item.paired_by else items).append(item)
+            continue
         before = before_of(scan, folder, config.after_suffix)
         if before is None:
             items.append(_choose(scan, folder, config.rules, default_recipe))

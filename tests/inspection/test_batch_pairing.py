@@ -155,3 +155,96 @@ def test_an_old_ledger_gets_the_inspection_columns(tmp_path: Path) -> None:
         assert old["kind"] == "plan" and old["plan_sha256"] is None and old["cell"] is None
         assert book.done("z.ply", "a", "b", None, "v") is not None
         assert not book.recovered  # migrated, not moved aside
+
+
+def test_a_sidecar_pairs_an_after_scan_over_the_name_and_a_bad_one_fails_alone(
+    pair: Pair, tmp_path: Path
+) -> None:
+    scans, out = tmp_path / "scans", tmp_path / "out"
+    (scans / "sealed").mkdir(parents=True)
+    shutil.copy(pair.before, scans / "pair.ply")
+    # by its name it would be the after-scan of sealed/ghost (never planned); its sidecar
+    # pairs it with pair.ply, one folder up, the suffix left out
+    shutil.copy(pair.after, scans / "sealed" / "ghost-after.ply")
+    (scans / "sealed" / "ghost-after.gluekit.yaml").write_text(
+        "gluekit: 1\ninspect: {plan_of: ../pair}\n"
+    )
+    shutil.copy(pair.after, scans / "bad.ply")  # no suffix: its sidecar makes it an after-scan
+    (scans / "bad.gluekit.yaml").write_text("gluekit: 1\ninspect:\n  plan_off: pair.ply\n")
+
+    rows = _by_scan(_batch(scans, out))
+    assert rows[("pair", "fanuc-m900ia")]["status"] == "released"
+    got = rows[("ghost-after", "fanuc-m900ia")]
+    assert got["kind"] == "inspect" and got["dir"] == "pair" and got["status"] == "rework"
+    insp = json.loads((out / "pair" / "inspection.json").read_text())
+    assert insp["after_scan"]["path"].endswith("sealed/ghost-after.ply")
+    assert insp["plan"]["sha256"] == sha256_file(out / "pair" / "result.json")
+    assert {d["kind"] for s in insp["seams"] for d in s["defects"]} == {
+        "gap", "thin", "offset", "excess"
+    }  # fmt: skip
+    bad = rows[("bad", "")]
+    assert bad["status"] == "failed" and bad["kind"] == "inspect"
+    why = bad["reasons"][0]
+    assert "bad.gluekit.yaml:3:" in why and "inspect.plan_off" in why and "plan_of" in why
+    assert not (out / "bad").exists()  # nothing planned or written for it
+    ledger = {r["rel_path"]: r for r in _runs(out) if r["kind"] == "inspect"}
+    assert ledger["bad.ply"]["status"] == "failed"
+    assert ledger["sealed/ghost-after.ply"]["status"] == "rework"
+
+
+def _touch(path: Path, text: str = "") -> None:
+    """A file: a sidecar's text, or an empty stand-in for a scan (planning never reads it)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+
+
+def test_sidecar_precedence_and_problems_name_the_file_and_key(tmp_path: Path) -> None:
+    from gluekit.batch import plan
+    from gluekit.registry import get_registry
+
+    scans = tmp_path / "scans"
+    recipe = scans.parent / "r.yaml"
+    shutil.copy(RECIPE, recipe)
+    (scans / "batch.yaml").parent.mkdir(parents=True)
+    (scans / "batch.yaml").write_text('gluekit: 1\ninspect: {suffix: "-after"}\n')
+    sidecars = {
+        # a -after name planned: its sidecar names a recipe
+        "planned-after": "gluekit: 1\nrecipe: ../r.yaml\n",
+        # no suffix: an after-scan by its sidecar, paired with b/z-1 (suffix kept)
+        "sealed": "gluekit: 1\ninspect: {plan_of: b/z-1.ply}\n",
+        # the sidecar wins over the name's pairing (x-after → x)
+        "x-after": "gluekit: 1\ninspect: {plan_of: b/z-1}\n",
+        "outside": "gluekit: 1\ninspect: {plan_of: ../elsewhere/z.ply}\n",
+        "itself": "gluekit: 1\ninspect: {plan_of: itself.ply}\n",
+        "both": "gluekit: 1\nrecipe: ../r.yaml\ninspect: {plan_of: b/z-1.ply}\n",
+        "notamap": "gluekit: 1\ninspect: b/z-1.ply\n",
+        "typo": "gluekit: 1\ninspectt: {plan_of: b/z-1.ply}\n",  # not an after-scan: skipped
+        "typo-after": "gluekit: 1\nrecpie: ../r.yaml\n",  # its name says after-scan: fails
+    }
+    for stem, text in sidecars.items():
+        _touch(scans / f"{stem}.ply")
+        _touch(scans / f"{stem}.gluekit.yaml", text)
+    _touch(scans / "b" / "z-1.ply")
+    _touch(scans / "y-after.ply")  # no sidecar: paired by its name
+    got = plan(scans, None, get_registry())
+    planned = {i.rel: i for i in got.items}
+    after = {i.rel: i for i in got.inspections}
+    assert set(planned) == {"planned-after.ply", "typo.ply", "b/z-1.ply"}
+    assert planned["planned-after.ply"].recipe_path.resolve() == recipe.resolve()
+    assert "inspectt" in planned["typo.ply"].skip_reason  # skipped, as any bad sidecar of a scan
+    assert "did you mean `inspect`" in planned["typo.ply"].skip_reason
+    assert after["sealed.ply"].before == "b/z-1" and not after["sealed.ply"].skip_reason
+    assert after["x-after.ply"].before == "b/z-1" and not after["x-after.ply"].skip_reason
+    assert after["y-after.ply"].before == "y" and not after["y-after.ply"].paired_by
+    assert after["sealed.ply"].paired_by.endswith("sealed.gluekit.yaml")
+    expect = {
+        "outside.ply": ("outside.gluekit.yaml", "inspect.plan_of", "outside the batch folder"),
+        "itself.ply": ("itself.gluekit.yaml", "inspect.plan_of", "this after-scan itself"),
+        "both.ply": ("both.gluekit.yaml:2:", "'recipe' with 'inspect'", "plan's recipe"),
+        "notamap.ply": ("notamap.gluekit.yaml:2:", "inspect", "expected {plan_of: SCAN}"),
+        "typo-after.ply": ("typo-after.gluekit.yaml:2:", "'recpie'", "did you mean `recipe`"),
+    }
+    for rel, parts in expect.items():
+        why = after[rel].skip_reason
+        assert all(p in why for p in parts), (rel, why)
+    assert set(after) == {"sealed.ply", "x-after.ply", "y-after.ply", *expect}
