@@ -84,7 +84,10 @@ def _defect(d: Defect, robot_from_scan: NDArray[np.float64] | None) -> DefectEnt
 
 
 def _values(a: NDArray[np.float64]) -> list[float | None]:
-    return clean(np.round(a, 4).tolist())
+    """Rounded to 0.1 µm, NaN and inf as None (``clean``, on the whole array at once)."""
+    out = np.round(np.asarray(a, dtype=float), 4).astype(object)
+    out[~np.isfinite(np.asarray(a, dtype=float))] = None
+    return out.tolist()
 
 
 def seam_entry(

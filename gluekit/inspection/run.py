@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import time
 import traceback
-from dataclasses import dataclass, field
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +68,7 @@ class _Outcome:
     failed: str | None = None
     rework: rework.Rework | None = None
     timings: dict[str, float] = field(default_factory=dict)
+    fields: dict[str, Any] | None = None  # inspection.json's measured sections, once built
 
 
 def inspect_scan(
@@ -113,15 +115,7 @@ def _measure(ins: Inputs, out: _Outcome, registry: Registry) -> None:
         )
     out.spec = ins.spec
     t = time.perf_counter()
-    before = _before(ins, out, registry)
-    sha = scan_fingerprint(ins.after)
-    after = load_scan(ins.after, ins.recipe.units, ins.recipe, registry, out.ctx)
-    out.after_info = {
-        "path": str(ins.after),
-        "sha256": sha,
-        "points": len(after),
-        "units": ins.recipe.units,
-    }
+    after, before = _load(ins, out, registry)
     check_units(after, out.curves, ins.after, ins.recipe.units)
     out.timings["load"] = time.perf_counter() - t
     area, volume = planned(ins.plan)
@@ -137,7 +131,30 @@ def _measure(ins: Inputs, out: _Outcome, registry: Registry) -> None:
     )
 
 
-def _before(ins: Inputs, out: _Outcome, registry: Registry) -> Cloud | None:
+def _load(ins: Inputs, out: _Outcome, registry: Registry) -> tuple[Cloud, Cloud | None]:
+    """Both scans, hashed and read at the same time (threads: reading, parsing and
+    hashing release the GIL); their messages in a fixed order, the before-scan's first."""
+    ctx_b, ctx_a = replace(out.ctx, messages=[]), replace(out.ctx, messages=[])
+    with ThreadPoolExecutor(3) as pool:
+        before = pool.submit(_before, ins, out, registry, ctx_b)
+        sha = pool.submit(scan_fingerprint, ins.after)
+        after = pool.submit(load_scan, ins.after, ins.recipe.units, ins.recipe, registry, ctx_a)
+        try:
+            cloud_b = before.result()
+        finally:
+            out.ctx.messages += ctx_b.messages
+        cloud_a = after.result()
+        out.ctx.messages += ctx_a.messages
+        out.after_info = {
+            "path": str(ins.after),
+            "sha256": sha.result(),
+            "points": len(cloud_a),
+            "units": ins.recipe.units,
+        }
+    return cloud_a, cloud_b
+
+
+def _before(ins: Inputs, out: _Outcome, registry: Registry, ctx: RunContext) -> Cloud | None:
     """The before-scan, after checking it is the plan's (sha256) unless ``--before`` named it."""
     if ins.before is None:
         return None
@@ -149,12 +166,12 @@ def _before(ins: Inputs, out: _Outcome, registry: Registry) -> Cloud | None:
                 f"{ins.plan.scan.sha256[:12]}… in {ins.plan_path}, {sha[:12]}… now); give "
                 f"--before SCAN to inspect against it anyway"
             )
-        out.ctx.warn(
+        ctx.warn(
             f"--before {ins.before} is not the plan's scan (sha256 {sha[:12]}…, the plan's "
             f"{ins.plan.scan.sha256[:12]}…); the registration tells whether it is the same panel"
         )
     units = ins.plan.scan.units or ins.recipe.units
-    cloud = load_scan(ins.before, units, ins.recipe, registry, out.ctx)
+    cloud = load_scan(ins.before, units, ins.recipe, registry, ctx)
     out.before_info = {"path": str(ins.before), "sha256": sha, "points": len(cloud), "units": units}
     return cloud
 
@@ -254,13 +271,7 @@ def _model(
         "inspect": None
         if out.spec is None
         else {"plugin": out.spec.plugin, "params": out.spec.params.model_dump(mode="json")},
-        **entries.found_fields(
-            out.found,
-            {c.seam_id: c.kind for c in out.curves},
-            entries.robot_from_scan(out.ctx.calibration),
-            ins.cell.name if ins.cell else None,
-            limit,
-        ),
+        **_found_fields(ins, out, limit),
         **rework.fields(out.rework),
         "messages": [vars(m) for m in out.ctx.messages],
         "versions": versions(),
@@ -271,6 +282,20 @@ def _model(
         "outputs": sorted(outputs),
     }
     return InspectionResult.model_validate(clean(data))
+
+
+def _found_fields(ins: Inputs, out: _Outcome, limit: float | None) -> dict[str, Any]:
+    """inspection.json's measured sections, built once (``_write`` makes the model up to
+    three times: before and after the reports, after an upload)."""
+    if out.fields is None:
+        out.fields = entries.found_fields(
+            out.found,
+            {c.seam_id: c.kind for c in out.curves},
+            entries.robot_from_scan(out.ctx.calibration),
+            ins.cell.name if ins.cell else None,
+            limit,
+        )
+    return out.fields
 
 
 def _relative(path: Path, base: Path) -> str:

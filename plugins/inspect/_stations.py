@@ -23,12 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from gluekit.api import Curve, FloatArray, StageError
-
-#: Cubes per radius in ``near``'s grid.
-CUBES = 4
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -120,57 +116,6 @@ class Assigned:
     phi: FloatArray
     rho: FloatArray
     along: FloatArray
-
-
-def assign(
-    all_sections: list[Sections], points: FloatArray, radius_mm: float, workers: int = -1
-) -> list[Assigned]:
-    """Every point within ``radius_mm`` of a station, given to its nearest one.
-
-    One tree over all seams' stations, so a point near two seams (both sides of a
-    web) belongs to the nearer corner only. Returns one ``Assigned`` per seam.
-    """
-    corners = np.concatenate([sec.corner for sec in all_sections])
-    owner = np.concatenate([np.full(len(sec), k) for k, sec in enumerate(all_sections)])
-    first = np.cumsum([0, *(len(sec) for sec in all_sections)])
-    pts = points[near(corners, points, radius_mm)]
-    dist, idx = cKDTree(corners).query(pts, distance_upper_bound=radius_mm, workers=workers)
-    hit = np.isfinite(dist)
-    idx, pts = idx[hit], pts[hit]
-    out = []
-    for k, sec in enumerate(all_sections):
-        mine = owner[idx] == k
-        st = idx[mine] - first[k]
-        out.append(polar(sec, st, pts[mine]))
-    return out
-
-
-def near(centres: FloatArray, points: FloatArray, radius_mm: float) -> NDArray[np.bool_]:
-    """A cheap superset of the points within ``radius_mm`` of some centre: those in a cube
-    (edge ``radius_mm / CUBES``) that some centre's cube is near enough to hold such a point.
-
-    Why: most of a panel's points are far from every corner, and a boolean grid lookup
-    is several times cheaper per point than the tree's nearest-neighbour query.
-    """
-    cell = radius_mm / CUBES
-    r = CUBES + 1
-    lo = np.minimum(points.min(axis=0), centres.min(axis=0)) - (r + 1) * cell
-    dims = np.floor((np.maximum(points.max(axis=0), centres.max(axis=0)) - lo) / cell) + r + 2
-    if float(np.prod(dims)) > 4e8:  # a grid too big to hold: no pre-selection
-        return np.ones(len(points), bool)
-    occupied = np.zeros(dims.astype(np.int64), bool)
-    c = np.unique(np.floor((centres - lo) / cell).astype(np.int64), axis=0)
-    offsets = np.stack(np.meshgrid(*[np.arange(-r, r + 1)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    gap = np.linalg.norm(np.maximum(np.abs(offsets) - 1, 0), axis=1) * cell  # nearest corners
-    for d in offsets[gap <= radius_mm]:
-        k = c + d
-        occupied[k[:, 0], k[:, 1], k[:, 2]] = True
-    dims_i = occupied.shape
-    flat = np.floor((points[:, 0] - lo[0]) / cell).astype(np.int64) * dims_i[1]
-    flat += np.floor((points[:, 1] - lo[1]) / cell).astype(np.int64)
-    flat *= dims_i[2]
-    flat += np.floor((points[:, 2] - lo[2]) / cell).astype(np.int64)
-    return occupied.ravel()[flat]
 
 
 def polar(sec: Sections, station: NDArray[np.int64], pts: FloatArray) -> Assigned:

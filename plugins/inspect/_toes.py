@@ -101,9 +101,19 @@ def _gather(
     estimate along the toe's face, h the height above the bare surface."""
     m = len(sec)
     station = ca["station"]
-    # only points near a toe of their own station take part (a cheap first cut)
+    # only points near a toe of their own station take part (a cheap first cut), and of
+    # those only the ones some station of the three can pick: along its toe's face
+    # within the window of its estimate (bounds per station and face)
     own_skin = np.where(skin[station], ca["x_skin"], ca["x_wall"])
     close = np.abs(own_skin - at[station]) <= INWARD_MM + OUTWARD_MM + 1.0
+    for face, on in (("x_skin", skin), ("x_wall", ~skin)):
+        lo, hi = _window(at, on, max(INWARD_MM, OUTWARD_MM))
+        x = ca[face]
+        if face == "x_skin":
+            near = (x >= lo[station]) & (x <= hi[station])
+        else:
+            near |= (x >= lo[station]) & (x <= hi[station])
+    close &= near
     ca = {k: v[close] for k, v in ca.items()}
     station = ca["station"]
     out: list[tuple[NDArray[np.int64], FloatArray, FloatArray]] = []
@@ -118,6 +128,19 @@ def _gather(
         pick &= (rel >= -OUTWARD_MM) & (rel <= INWARD_MM) & (h < other) & (h <= H_HI_MM)
         out.append((t[pick], rel[pick], h[pick]))
     return tuple(np.concatenate(parts) for parts in zip(*out, strict=True))  # type: ignore[return-value]
+
+
+def _window(at: FloatArray, on: NDArray[np.bool_], half_mm: float) -> tuple[FloatArray, FloatArray]:
+    """Per station (M,) the lowest and highest ``at ∓ half_mm`` over it and its two
+    neighbours whose toe lies on the face ``on`` (inf, −inf where none does)."""
+    ok = on & np.isfinite(at)
+    lo = np.where(ok, at - half_mm, np.inf)
+    hi = np.where(ok, at + half_mm, -np.inf)
+    pad_lo = np.r_[np.inf, lo, np.inf]
+    pad_hi = np.r_[-np.inf, hi, -np.inf]
+    lo = np.minimum(np.minimum(pad_lo[:-2], pad_lo[1:-1]), pad_lo[2:])
+    hi = np.maximum(np.maximum(pad_hi[:-2], pad_hi[1:-1]), pad_hi[2:])
+    return lo, hi
 
 
 def refine(
@@ -144,13 +167,15 @@ def refine(
     flat = ~bead & (rel <= first_bead[st])
     last_bare = np.full(m, -np.inf)
     np.maximum.at(last_bare, st[flat], rel[flat])
-    order = np.lexsort((h, st))
-    lowest = np.zeros(len(st), bool)
-    lowest[order] = bead[order] & (_rank(st[order] * 2 + ~bead[order]) < N_FIT)
     flank = bead & (h <= H_FLANK_MM)
     enough = (np.bincount(st[flank], minlength=m) >= 3) & (
         _spread(st[flank], h[flank], m) >= SPREAD_MM
     )
+    # elsewhere the N_FIT lowest bead points of the station
+    need = np.flatnonzero(bead & ~enough[st])
+    order = need[np.lexsort((h[need], st[need]))]
+    lowest = np.zeros(len(st), bool)
+    lowest[order] = _rank(st[order]) < N_FIT
     sel = np.where(enough[st], flank, lowest)
     n, sh, sx, shh, shx = (
         np.bincount(st[sel], v, minlength=m)

@@ -17,14 +17,18 @@ after-scan is brought into it first.
 
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import Executor, ThreadPoolExecutor
+from contextlib import nullcontext
 from typing import Literal
 
 import numpy as np
 from gluekit_plugins.inspect import _defects, _register
+from gluekit_plugins.inspect._bands import Bands
 from gluekit_plugins.inspect._measure import Measured, Settings
 from gluekit_plugins.inspect._seam import grid_of, measure_seam
-from gluekit_plugins.inspect._stations import Sections, assign, sections
+from gluekit_plugins.inspect._stations import Sections, sections
 from pydantic import Field
 
 from gluekit.api import (
@@ -196,11 +200,31 @@ def _seam(
     return seam, holes
 
 
+def cores() -> int:
+    """The CPU cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def run(job: InspectionJob, params: BeadProfileParams, ctx: RunContext) -> Inspection:
     """Register, measure and judge every planned seam of ``job`` (see the module docstring)."""
     label = str(ctx.scan_path) if ctx.scan_path else "after-scan"
     if not job.curves:
         raise StageError(f"{label}: the plan has no seams to inspect")
+    n = cores()
+    with ThreadPoolExecutor(n) if n > 1 else nullcontext() as pool:
+        return _run(job, params, ctx, label, pool)
+
+
+def _run(
+    job: InspectionJob,
+    params: BeadProfileParams,
+    ctx: RunContext,
+    label: str,
+    pool: Executor | None,
+) -> Inspection:
     times: dict[str, float] = {}
     t0 = time.perf_counter()
     secs = [sections(c, params.step_mm, params.view_mm) for c in job.curves]
@@ -214,7 +238,7 @@ def run(job: InspectionJob, params: BeadProfileParams, ctx: RunContext) -> Inspe
             after = Cloud(apply_transform(reg.plan_from_after, after.points), frame="scan")
             ctx.info(f"the after-scan moved: refined onto the plan's scan, rms {reg.rms_mm:.3f} mm")
     times["register"] = time.perf_counter() - t0
-    measured = _measure_all(secs, after, before, params, times)
+    measured = _measure_all(secs, after, before, params, times, pool)
     if reg is None:
         bare = np.concatenate([m.bare_mm for m in measured])
         reg = _register.register_to_faces(bare, _tolerances(params), label)
@@ -239,28 +263,32 @@ def _measure_all(
     before: Cloud | None,
     params: BeadProfileParams,
     times: dict[str, float],
+    pool: Executor | None,
 ) -> list[Measured]:
+    """Crop both scans to the seams' bands, then measure the seams (on the pool's threads)."""
     t0 = time.perf_counter()
-    radius = params.window_mm + 1.0  # every point a section's window can hold
-    a_after = assign(secs, after.points, radius)
-    a_before = assign(secs, before.points, radius) if before is not None else [None] * len(secs)
-    times["sections"] = time.perf_counter() - t0
+    bands = Bands.around(secs, params.window_mm + 1.0)  # every point a section's window can hold
+    a_after = bands.crop(after.points, pool)
+    a_before = bands.crop(before.points, pool) if before is not None else [None] * len(secs)
+    times["crop"] = time.perf_counter() - t0
     t1 = time.perf_counter()
-    out = []
-    for sec, a, b in zip(secs, a_after, a_before, strict=True):
+
+    def one(k: int) -> Measured:
+        sec = secs[k]
         grid = grid_of(sec, params.window_mm, params.bin_mm)
-        out.append(
-            measure_seam(
-                sec,
-                a,
-                b,
-                grid,
-                _settings(params),
-                params.band_mm,
-                params.bin_mm,
-                params.max_hole_mm,
-            )
+        return measure_seam(
+            sec,
+            a_after[k],
+            a_before[k],
+            grid,
+            _settings(params),
+            params.band_mm,
+            params.bin_mm,
+            params.max_hole_mm,
         )
+
+    ks = range(len(secs))
+    out = list(pool.map(one, ks) if pool else map(one, ks))
     times["measure"] = time.perf_counter() - t1
     return out
 
