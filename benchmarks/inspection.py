@@ -18,10 +18,14 @@ largest seam's planned section. Scored against the simulator's bead truth:
 * on clean stretches (≥ 3 mm from every defect end and seam end): skin and wall leg
   error RMS (mm), area error RMS (%); offset: worst error inside offset stretches.
 
-Speed (``--speed``): a 1 m panel of five mixed stringers, ~5.2 M points per scan,
-inspected end to end by ``gluekit.inspection.inspect_scan`` (both scans loaded,
-registration, measurement, rework programs, page), with the plugin's own breakdown.
-The wall time depends on the machine's load, printed with it; the CPU time less so.
+Speed (``--speed``): a 1 m panel of five mixed stringers (10 seams, ~5.2 M points per
+scan, two defects), planned once, then inspected end to end by
+``gluekit.inspection.inspect_scan`` in a fresh process, as ``gluekit inspect`` would:
+the stage table (each stage's wall and CPU time, user + sys of all its threads, and
+their ratio: the cores it kept busy), the time outside the stages, inspect_scan's
+total, and the whole process's (interpreter start and imports included, from
+``getrusage``). The machine is shared: ``uptime`` is printed before and after; the
+wall time says as much about the others' load as about gluekit, the CPU time less so.
 
 Usage: ``python benchmarks/inspection.py [--pairs N] [--seed S] [--speed] [--keep DIR]``.
 (Run as a script, this file's folder would shadow the standard library's ``inspect``;
@@ -40,7 +44,9 @@ sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
 import argparse
 import json
 import os
+import resource
 import shutil
+import subprocess
 import tempfile
 import time
 from dataclasses import replace
@@ -65,6 +71,7 @@ REPO = Path(__file__).resolve().parents[1]
 CELL = REPO / "recipes" / "cells" / "fanuc-m900ia.yaml"
 TRACKER = yaml.safe_load((REPO / "samples" / "panels" / "z-flat.yaml").read_text())["tracker"]
 END_MM = 3.0
+PLUGIN = "gluekit_plugins.inspect.bead_profile"
 
 
 def random_pair(rng: np.random.Generator, seed: int) -> PanelSpec:
@@ -298,10 +305,71 @@ seal:
 """
 
 
-def speed(folder: Path) -> None:
-    from gluekit_plugins.sim.cli import main as simulate
+#: The speed run's stages: (label, module, attribute) of the function that is the stage.
+STAGES = (
+    ("resolve: plan, recipe, cell (plugin imports)", "gluekit.inspection.run", "resolve"),
+    ("load: both scans read and hashed", "gluekit.inspection.run", "_load"),
+    ("register: check on the plan's scan (ICP if moved)", PLUGIN, "_register_after"),
+    ("crop: both scans to the seams' bands", PLUGIN, "_crop"),
+    ("measure: sections, profiles, toes per seam", PLUGIN, "_measure_seams"),
+    ("judge: defects, verdicts", PLUGIN, "_judge"),
+    ("rework: touch-up programs, parsed, checked", "gluekit.inspection.run", "_rework"),
+    ("reports: inspection page", "gluekit.inspection.run", "_reports"),
+    ("write: inspection.json (model, file)", "gluekit.inspection.run", "_model"),
+    ("write: inspection.json (model, file)", "gluekit.inspection.run", "write_inspection"),
+)
 
+
+def _clock(stages: dict[str, list[float]]) -> None:
+    """Wrap every ``STAGES`` function to add its wall and CPU time (all threads) to
+    ``stages[label]``; the stages do not overlap, so the CPU time is theirs."""
+    import importlib
+
+    for label, module, name in STAGES:
+        mod = importlib.import_module(module)
+        fn = getattr(mod, name)
+
+        def timed(*args, _fn=fn, _label=label, **kwargs):
+            w, c = time.perf_counter(), time.process_time()
+            try:
+                return _fn(*args, **kwargs)
+            finally:
+                got = stages.setdefault(_label, [0.0, 0.0])
+                got[0] += time.perf_counter() - w
+                got[1] += time.process_time() - c
+
+        setattr(mod, name, timed)
+
+
+def speed_child(folder: Path) -> None:
+    """In a fresh process: inspect the big pair with the stage clocks; JSON on stdout."""
+    from gluekit_plugins.inspect.bead_profile import cores
+
+    stages: dict[str, list[float]] = {}
+    _clock(stages)
     from gluekit.inspection.run import inspect_scan
+
+    w, c = time.perf_counter(), time.process_time()
+    result = inspect_scan(folder / "big-after.ply", folder / "out" / "big" / "result.json",
+                          out_root=folder / "speed-out")  # fmt: skip
+    wall, cpu = time.perf_counter() - w, time.process_time() - c
+    after = result["after_scan"]["points"]
+    before = (result.get("before_scan") or {}).get("points", 0)
+    print(json.dumps({"stages": stages, "wall": wall, "cpu": cpu, "status": result["status"],
+                      "seams": len(result["seams"]), "after": after, "before": before,
+                      "cores": cores()}))  # fmt: skip
+
+
+def _uptime() -> str:
+    try:
+        return subprocess.run(["uptime"], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def speed(folder: Path) -> None:
+    """The 5 M-point inspection in a fresh process: its stage table (module docstring)."""
+    from gluekit_plugins.sim.cli import main as simulate
 
     spec = folder / "big.yaml"
     spec.write_text(BIG, encoding="utf-8")
@@ -313,23 +381,44 @@ def speed(folder: Path) -> None:
             load_recipe(REPO / "recipes" / "stringer-panel.yaml"), checks=(), reports=()
         )
         run_scan(folder / "big.ply", recipe, load_cell(CELL), folder / "out")
-    points = len(ply.run(folder / "big-after.ply", ply.plugin.params(), RunContext()))
-    load = os.getloadavg()
-    t0, c0 = time.perf_counter(), time.process_time()
-    result = inspect_scan(folder / "big-after.ply", plan)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    load0 = _uptime()
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    child = subprocess.run(
+        [sys.executable, str(Path(__file__).resolve()), "--speed-child", str(folder)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    process_wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if child.returncode != 0:
+        raise SystemExit(f"the speed run failed:\n{child.stderr[-3000:]}")
+    got = json.loads(child.stdout.strip().splitlines()[-1])
+    process_cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     print()
     print(
-        f"5 M-point inspection: {points} after-scan points, {len(result['seams'])} seams, "
-        f"status {result['status']}; load average {load[0]:.1f} on {os.cpu_count()} cores"
+        f"5 M-point inspection: {got['after']} after-scan and {got['before']} before-scan "
+        f"points, {got['seams']} seams, status {got['status']}; {got['cores']} cores used "
+        f"(of {os.cpu_count()})"
     )
-    print("| step | seconds |")
-    print("|---|---|")
-    for key, secs in result["timings_s"].items():
-        print(f"| {key} | {secs:.2f} |")
-    print(f"| **inspect_scan wall** (target ≤ 10 s) | **{wall:.2f}** |")
-    print(f"| inspect_scan CPU (both cores) | {cpu:.2f} |")
-    (folder / "speed.json").write_text(json.dumps(result["timings_s"]), encoding="utf-8")
+    print(f"before: {load0}")
+    print(f"after:  {_uptime()}")
+    print()
+    print("| stage | wall s | CPU s | cores busy (CPU / wall) |")
+    print("|---|---|---|---|")
+    for label, (wall, cpu) in got["stages"].items():
+        print(f"| {label} | {wall:.2f} | {cpu:.2f} | {cpu / max(wall, 1e-9):.2f} |")
+    rest_w = got["wall"] - sum(w for w, _ in got["stages"].values())
+    rest_c = got["cpu"] - sum(c for _, c in got["stages"].values())
+    print(f"| other (outside the stages) | {rest_w:.2f} | {rest_c:.2f} | |")
+    print(
+        f"| **inspect_scan** (target ≤ 10 s wall) | **{got['wall']:.2f}** | **{got['cpu']:.2f}** "
+        f"| {got['cpu'] / max(got['wall'], 1e-9):.2f} |"
+    )
+    print(
+        f"| the whole process (start, imports, inspect_scan) | {process_wall:.2f} | "
+        f"{process_cpu:.2f} | {process_cpu / max(process_wall, 1e-9):.2f} |"
+    )
+    (folder / "speed.json").write_text(json.dumps(got), encoding="utf-8")
 
 
 def main() -> None:
@@ -338,7 +427,11 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=2027)
     p.add_argument("--speed", action="store_true", help="also the 5 M-point inspection")
     p.add_argument("--keep", type=Path, help="keep the simulated scans in this folder")
+    p.add_argument("--speed-child", type=Path, help=argparse.SUPPRESS)
     args = p.parse_args()
+    if args.speed_child:
+        speed_child(args.speed_child)
+        return
     folder = args.keep or Path(tempfile.mkdtemp(prefix="gluekit-inspect-bench-"))
     folder.mkdir(parents=True, exist_ok=True)
     try:

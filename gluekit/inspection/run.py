@@ -206,8 +206,9 @@ def _around(cloud: Cloud, todo: list[rework.Stretch], curves: dict[str, Curve]) 
     """The after-scan's points a gun laying the touch-ups can come near: in the box around
     each stretch and the stretch moved ``GUN_REACH_MM`` out along its corner's bisector
     (the tool axis), widened by ``GUN_SIDE_MM``. What the rework's checks (the gun's
-    clearance) need, without filtering the whole scan."""
-    keep = np.zeros(len(cloud), bool)
+    clearance) need, without filtering the whole scan. (The boxes' union box is cut out
+    first, one column at a time: most of a panel's points are outside it.)"""
+    boxes = []
     for st in todo:
         curve = curves[st.seam_id]
         u_tab, s_tab = curve.arc_length_table()
@@ -216,9 +217,19 @@ def _around(cloud: Cloud, todo: list[rework.Stretch], curves: dict[str, Curve]) 
         skin, wall = curve.normals_at(u)
         axis = (skin + wall) / np.linalg.norm(skin + wall, axis=1, keepdims=True)
         reach = np.concatenate([pts, pts + GUN_REACH_MM * axis])
-        lo, hi = reach.min(axis=0) - GUN_SIDE_MM, reach.max(axis=0) + GUN_SIDE_MM
-        keep |= np.all((cloud.points >= lo) & (cloud.points <= hi), axis=1)
-    return Cloud(cloud.points[keep], frame=cloud.frame)
+        boxes.append((reach.min(axis=0) - GUN_SIDE_MM, reach.max(axis=0) + GUN_SIDE_MM))
+    lo = np.min([b[0] for b in boxes], axis=0)
+    hi = np.max([b[1] for b in boxes], axis=0)
+    x = cloud.points[:, 0]
+    idx = np.flatnonzero((x >= lo[0]) & (x <= hi[0]))
+    for k in (1, 2):
+        col = cloud.points[idx, k]
+        idx = idx[(col >= lo[k]) & (col <= hi[k])]
+    pts = cloud.points[idx]
+    keep = np.zeros(len(idx), bool)
+    for b_lo, b_hi in boxes:
+        keep |= np.all((pts >= b_lo) & (pts <= b_hi), axis=1)
+    return Cloud(pts[keep], frame=cloud.frame)
 
 
 def _status(out: _Outcome) -> tuple[str, list[str]]:

@@ -67,17 +67,16 @@ class Bands:
         return cls(tuple(sections), radius_mm, cKDTree(corners), first, lo, cell, occupied)
 
     def _candidates(self, points: FloatArray) -> NDArray[np.bool_]:
-        """A cheap superset of the ``points`` (n, 3) within the radius of some corner."""
+        """A cheap superset of the ``points`` (n, 3) within the radius of some corner.
+
+        Points outside the grid are clipped onto its outermost cubes, which no corner
+        marks (the grid has a margin of more than the radius): no bounds test needed.
+        """
         if self.occupied is None:
             return np.ones(len(points), bool)
-        q = np.floor((points - self.lo) * (1.0 / self.cell_mm)).astype(np.int64)
-        dims = self.occupied.shape
-        inside = np.all((q >= 0) & (q < dims), axis=1)
-        q = q[inside]
-        flat = (q[:, 0] * dims[1] + q[:, 1]) * dims[2] + q[:, 2]
-        out = np.zeros(len(points), bool)
-        out[inside] = self.occupied.ravel()[flat]
-        return out
+        q = ((points - self.lo) * (1.0 / self.cell_mm)).astype(np.int64)  # ≥ 0: floor
+        flat = np.ravel_multi_index((q[:, 0], q[:, 1], q[:, 2]), self.occupied.shape, mode="clip")
+        return self.occupied.ravel()[flat]
 
     def _chunk(self, points: FloatArray) -> tuple[NDArray[np.int64], FloatArray]:
         """(station in the tree, point) of the ``points`` within the radius of a corner."""

@@ -28,7 +28,7 @@ from gluekit_plugins.inspect import _defects, _register
 from gluekit_plugins.inspect._bands import Bands
 from gluekit_plugins.inspect._measure import Measured, Settings
 from gluekit_plugins.inspect._seam import grid_of, measure_seam
-from gluekit_plugins.inspect._stations import Sections, sections
+from gluekit_plugins.inspect._stations import Assigned, Sections, sections
 from pydantic import Field
 
 from gluekit.api import (
@@ -225,53 +225,71 @@ def _run(
     label: str,
     pool: Executor | None,
 ) -> Inspection:
+    """The steps, each timed (wall, s): register, crop, measure, judge."""
     times: dict[str, float] = {}
     t0 = time.perf_counter()
     secs = [sections(c, params.step_mm, params.view_mm) for c in job.curves]
-    corners = np.concatenate([s.corner for s in secs])
     before = job.before if params.bare_surface == "auto" else None
-    reg: Registration | None = None
-    after = job.after
-    if before is not None:
-        reg = _register.register_to_before(after, before, corners, _tolerances(params), label)
-        if reg.moved:
-            after = Cloud(apply_transform(reg.plan_from_after, after.points), frame="scan")
-            ctx.info(f"the after-scan moved: refined onto the plan's scan, rms {reg.rms_mm:.3f} mm")
+    after, reg = _register_after(job.after, before, secs, params, ctx, label)
     times["register"] = time.perf_counter() - t0
-    measured = _measure_all(secs, after, before, params, times, pool)
+    t = time.perf_counter()
+    a_after, a_before = _crop(secs, after, before, params, pool)
+    times["crop"] = time.perf_counter() - t
+    t = time.perf_counter()
+    measured = _measure_seams(secs, a_after, a_before, params, pool)
+    times["measure"] = time.perf_counter() - t
+    t = time.perf_counter()
     if reg is None:
         bare = np.concatenate([m.bare_mm for m in measured])
         reg = _register.register_to_faces(bare, _tolerances(params), label)
-    t1 = time.perf_counter()
-    seams, reasons = [], []
-    for sec, m in zip(secs, measured, strict=True):
-        seam, holes = _seam(sec, m, job, params)
-        seams.append(seam)
-        reasons += [
-            f"seam {sec.seam_id}: the after-scan misses {s1 - s0:.1f} mm at s = {s0:.1f}–"
-            f"{s1:.1f} mm (more than inspect.max_unseen_mm {params.max_unseen_mm} mm): rescan"
-            for s0, s1 in holes
-        ]
-    times["judge"] = time.perf_counter() - t1
+    seams, reasons = _judge(secs, measured, job, params)
+    times["judge"] = time.perf_counter() - t
     times["total"] = time.perf_counter() - t0
     return Inspection(reg, tuple(seams), tuple(reasons), params.overlap_mm, times)
 
 
-def _measure_all(
+def _register_after(
+    after: Cloud,
+    before: Cloud | None,
+    secs: list[Sections],
+    params: BeadProfileParams,
+    ctx: RunContext,
+    label: str,
+) -> tuple[Cloud, Registration | None]:
+    """The after-scan in the plan's frame and its registration on the plan's scan (None
+    without one: judged on the faces after the measurement)."""
+    if before is None:
+        return after, None
+    corners = np.concatenate([s.corner for s in secs])
+    reg = _register.register_to_before(after, before, corners, _tolerances(params), label)
+    if reg.moved:
+        after = Cloud(apply_transform(reg.plan_from_after, after.points), frame="scan")
+        ctx.info(f"the after-scan moved: refined onto the plan's scan, rms {reg.rms_mm:.3f} mm")
+    return after, reg
+
+
+def _crop(
     secs: list[Sections],
     after: Cloud,
     before: Cloud | None,
     params: BeadProfileParams,
-    times: dict[str, float],
     pool: Executor | None,
-) -> list[Measured]:
-    """Crop both scans to the seams' bands, then measure the seams (on the pool's threads)."""
-    t0 = time.perf_counter()
+) -> tuple[list[Assigned], list[Assigned | None]]:
+    """Both scans cropped to the seams' bands, each point at its nearest station."""
     bands = Bands.around(secs, params.window_mm + 1.0)  # every point a section's window can hold
     a_after = bands.crop(after.points, pool)
     a_before = bands.crop(before.points, pool) if before is not None else [None] * len(secs)
-    times["crop"] = time.perf_counter() - t0
-    t1 = time.perf_counter()
+    return a_after, list(a_before)
+
+
+def _measure_seams(
+    secs: list[Sections],
+    a_after: list[Assigned],
+    a_before: list[Assigned | None],
+    params: BeadProfileParams,
+    pool: Executor | None,
+) -> list[Measured]:
+    """Every seam measured (one task per seam on the pool's threads)."""
 
     def one(k: int) -> Measured:
         sec = secs[k]
@@ -288,9 +306,23 @@ def _measure_all(
         )
 
     ks = range(len(secs))
-    out = list(pool.map(one, ks) if pool else map(one, ks))
-    times["measure"] = time.perf_counter() - t1
-    return out
+    return list(pool.map(one, ks) if pool else map(one, ks))
+
+
+def _judge(
+    secs: list[Sections], measured: list[Measured], job: InspectionJob, p: BeadProfileParams
+) -> tuple[list[SeamInspection], list[str]]:
+    """Defects and verdicts per seam, and the stretches to rescan."""
+    seams, reasons = [], []
+    for sec, m in zip(secs, measured, strict=True):
+        seam, holes = _seam(sec, m, job, p)
+        seams.append(seam)
+        reasons += [
+            f"seam {sec.seam_id}: the after-scan misses {s1 - s0:.1f} mm at s = {s0:.1f}–"
+            f"{s1:.1f} mm (more than inspect.max_unseen_mm {p.max_unseen_mm} mm): rescan"
+            for s0, s1 in holes
+        ]
+    return seams, reasons
 
 
 plugin = Plugin(
