@@ -131,16 +131,32 @@ def fill_holes(grid: FloatArray, max_bins: int) -> FloatArray:
     return np.where(hole, lv + frac * (rv - lv), grid)
 
 
+#: A sorting network for 9 values (25 compare-exchanges; checked on all 0/1 inputs).
+SORT9 = (
+    (0, 1), (3, 4), (6, 7), (1, 2), (4, 5), (7, 8), (0, 1), (3, 4), (6, 7), (0, 3), (3, 6),
+    (0, 3), (1, 4), (4, 7), (1, 4), (2, 5), (5, 8), (2, 5), (1, 3), (5, 7), (2, 6), (4, 6),
+    (2, 4), (2, 3), (5, 6),
+)  # fmt: skip
+
+
 def despike(grid: FloatArray, tol_mm: float) -> FloatArray:
     """Bins further than ``tol_mm`` from the median of their 3 × 3 neighbourhood (stations
-    × bins) become NaN: a stray point alone in its bin. A median keeps edges (a step's
+    × bins) become NaN: a stray point alone in it. A median keeps edges (a step's
     top, a bead's steep flank): a bin there has most of its neighbours on its own side.
+
+    The 9 neighbours are sorted elementwise by ``SORT9`` (empty bins as +inf, last),
+    several times faster than ``np.sort`` along a short axis.
     """
     m, nb = grid.shape
-    pad = np.full((m + 2, nb + 2), np.nan)
-    pad[1:-1, 1:-1] = grid
-    stack = np.sort(np.stack([pad[i : i + m, j : j + nb] for i in range(3) for j in range(3)]), 0)
-    n = np.sum(np.isfinite(stack), axis=0)  # NaNs sort last
+    pad = np.full((m + 2, nb + 2), np.inf)
+    pad[1:-1, 1:-1] = np.where(np.isnan(grid), np.inf, grid)
+    v = [pad[i : i + m, j : j + nb].copy() for i in range(3) for j in range(3)]
+    for i, j in SORT9:
+        low = np.minimum(v[i], v[j])
+        np.maximum(v[i], v[j], out=v[j])
+        v[i] = low
+    stack = np.stack(v)
+    n = np.sum(np.isfinite(stack), axis=0)  # empty bins sort last
     lo = np.take_along_axis(stack, np.maximum((n - 1) // 2, 0)[None], 0)[0]
     hi = np.take_along_axis(stack, np.maximum(n // 2, 0)[None], 0)[0]
     med = np.where(n > 0, 0.5 * (lo + hi), np.nan)

@@ -109,13 +109,16 @@ class Assigned:
 
     station : (K,) int station index. phi, rho : (K,) angle (rad) and distance (mm)
     from the station's view point in its section plane. along : (K,) mm from the
-    section plane (along T).
+    section plane (along T). x, y : (K,) the same point in the section's axes from
+    the view point (mm; ρ cos φ, ρ sin φ).
     """
 
     station: NDArray[np.int64]
     phi: FloatArray
     rho: FloatArray
     along: FloatArray
+    x: FloatArray
+    y: FloatArray
 
 
 def polar(sec: Sections, station: NDArray[np.int64], pts: FloatArray) -> Assigned:
@@ -123,7 +126,7 @@ def polar(sec: Sections, station: NDArray[np.int64], pts: FloatArray) -> Assigne
     v = pts - sec.view[station]
     frames = np.stack([sec.tangent, sec.x_axis, sec.y_axis], axis=1)[station]  # (K, 3, 3)
     along, x, y = np.einsum("kij,kj->ik", frames, v)
-    return Assigned(station.astype(np.int64), np.arctan2(y, x), np.hypot(x, y), along)
+    return Assigned(station.astype(np.int64), np.arctan2(y, x), np.hypot(x, y), along, x, y)
 
 
 def face_rho(sec: Sections, phi: FloatArray) -> tuple[FloatArray, FloatArray]:

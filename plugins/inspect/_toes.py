@@ -43,14 +43,15 @@ BEHIND_EDGE_MM = 1.5
 
 def face_coords(sec: Sections, a: Assigned) -> dict[str, FloatArray]:
     """Per point: x and h on the skin and on the wall (mm from the corner), and its station."""
-    p = np.stack([a.rho * np.cos(a.phi) - sec.view_mm, a.rho * np.sin(a.phi)], 1)
+    px, py = a.x - sec.view_mm, a.y  # from the corner, in the section's axes
     out = {}
     for name, along, normal in (
         ("skin", sec.e_skin, sec.n_skin),
         ("wall", sec.e_wall, sec.n_wall),
     ):
-        axes = np.stack([sec.to_2d(along), sec.to_2d(normal)], axis=1)[a.station]  # (K, 2, 2)
-        out[f"x_{name}"], out[f"h_{name}"] = np.einsum("kij,kj->ik", axes, p)
+        for key, axis in (("x", along), ("h", normal)):
+            ax = sec.to_2d(axis)  # (M, 2)
+            out[f"{key}_{name}"] = px * ax[a.station, 0] + py * ax[a.station, 1]
     out["station"] = a.station
     return out
 

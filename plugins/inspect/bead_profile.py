@@ -3,16 +3,19 @@
 1. Registration (``_register``): the after-scan against the plan's scan (ICP when it
    moved) or, without one, against the plan's fitted faces; the inspection stops
    with a clear message above the limit or when the after-scan is of another panel.
-2. Stations ≤ ``step_mm`` apart along each planned curve; at each, the cross-section
-   plane (``_stations``), the after-scan's and the bare surfaces' profiles seen from
-   a view point in the air (``_profile``), and the bead's legs, area, offset and
-   throat (``_measure``).
+2. Stations ≤ ``step_mm`` apart along each planned curve, and both scans cropped once to
+   the bands around them, each point at its nearest station (``_bands``); then per seam,
+   at each station, the cross-section plane (``_stations``), the after-scan's and the
+   bare surfaces' profiles seen from a view point in the air (``_profile``), and the
+   bead's legs, area, offset and throat (``_measure``).
 3. Defects and the verdict from the tolerances (``_defects``): area limits default
    to ``area_min_ratio`` / ``area_max_ratio`` of the process stage's planned section
    (πr²); legs are judged only when limits are set.
 
 All coordinates are in the plan's frame (the before-scan's tracker frame); a moved
-after-scan is brought into it first.
+after-scan is brought into it first. The crop's chunks and the seams run on a thread
+per core (numpy and scipy's tree release the GIL); ``timings_s`` holds each step's wall
+time (``benchmarks/inspection.py --speed``: where the time goes).
 """
 
 from __future__ import annotations
