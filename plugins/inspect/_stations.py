@@ -122,10 +122,19 @@ class Assigned:
 
 
 def polar(sec: Sections, station: NDArray[np.int64], pts: FloatArray) -> Assigned:
-    """Section coordinates of ``pts`` (K, 3), each in its station's plane."""
-    v = pts - sec.view[station]
-    frames = np.stack([sec.tangent, sec.x_axis, sec.y_axis], axis=1)[station]  # (K, 3, 3)
-    along, x, y = np.einsum("kij,kj->ik", frames, v)
+    """Section coordinates of ``pts`` (K, 3), each in its station's plane.
+
+    Points sorted by station (as ``_bands`` gives them) take their station's frame by
+    ``np.repeat``, about twice as fast as gathering it point by point.
+    """
+    frames = np.stack([sec.tangent, sec.x_axis, sec.y_axis], axis=1)  # (M, 3, 3)
+    if station.size and np.all(station[1:] >= station[:-1]):
+        counts = np.bincount(station, minlength=len(sec))
+        v = pts - np.repeat(sec.view, counts, axis=0)
+        along, x, y = np.einsum("kij,kj->ik", np.repeat(frames, counts, axis=0), v)
+    else:
+        v = pts - sec.view[station]
+        along, x, y = np.einsum("kij,kj->ik", frames[station], v)
     return Assigned(station.astype(np.int64), np.arctan2(y, x), np.hypot(x, y), along, x, y)
 
 
