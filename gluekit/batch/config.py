@@ -239,9 +239,9 @@ def read_sidecar(path: Path) -> Sidecar:
     """
     try:
         check_pointer(path, "sidecar")
+        data, marks = load_yaml(path)
     except RecipeError as err:
         raise SidecarError(err.problems, after=False) from err
-    data, marks = load_yaml(path)
     after = isinstance(data, dict) and "inspect" in data
     try:
         if after:
