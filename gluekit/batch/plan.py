@@ -164,7 +164,7 @@ def _plan_of_problem(side: Sidecar, plan_of: Path, scan: Path, folder: Path) -> 
     where = f"bad sidecar: {side.path}: inspect.plan_of"
     if not _panel_rel(plan_of, folder):
         return f"{where}: {plan_of} lies outside the batch folder {folder}"
-    if plan_of == Path(os.path.normpath(scan.absolute())):
+    if _panel_rel(plan_of, folder) == bare_rel(scan.relative_to(folder).as_posix()):
         return f"{where}: names this after-scan itself, not the panel's bare scan"
     return ""
 

@@ -215,7 +215,7 @@ def test_sidecar_precedence_and_problems_name_the_file_and_key(tmp_path: Path) -
         # the sidecar wins over the name's pairing (x-after → x)
         "x-after": "gluekit: 1\ninspect: {plan_of: b/z-1}\n",
         "outside": "gluekit: 1\ninspect: {plan_of: ../elsewhere/z.ply}\n",
-        "itself": "gluekit: 1\ninspect: {plan_of: itself.ply}\n",
+        "itself": "gluekit: 1\ninspect: {plan_of: ./itself}\n",
         "both": "gluekit: 1\nrecipe: ../r.yaml\ninspect: {plan_of: b/z-1.ply}\n",
         "notamap": "gluekit: 1\ninspect: b/z-1.ply\n",
         "typo": "gluekit: 1\ninspectt: {plan_of: b/z-1.ply}\n",  # not an after-scan: skipped
