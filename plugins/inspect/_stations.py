@@ -23,12 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from gluekit.api import Curve, FloatArray, StageError
-
-#: Cubes per radius in ``near``'s grid.
-CUBES = 4
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -113,72 +109,33 @@ class Assigned:
 
     station : (K,) int station index. phi, rho : (K,) angle (rad) and distance (mm)
     from the station's view point in its section plane. along : (K,) mm from the
-    section plane (along T).
+    section plane (along T). x, y : (K,) the same point in the section's axes from
+    the view point (mm; ρ cos φ, ρ sin φ).
     """
 
     station: NDArray[np.int64]
     phi: FloatArray
     rho: FloatArray
     along: FloatArray
-
-
-def assign(
-    all_sections: list[Sections], points: FloatArray, radius_mm: float, workers: int = -1
-) -> list[Assigned]:
-    """Every point within ``radius_mm`` of a station, given to its nearest one.
-
-    One tree over all seams' stations, so a point near two seams (both sides of a
-    web) belongs to the nearer corner only. Returns one ``Assigned`` per seam.
-    """
-    corners = np.concatenate([sec.corner for sec in all_sections])
-    owner = np.concatenate([np.full(len(sec), k) for k, sec in enumerate(all_sections)])
-    first = np.cumsum([0, *(len(sec) for sec in all_sections)])
-    pts = points[near(corners, points, radius_mm)]
-    dist, idx = cKDTree(corners).query(pts, distance_upper_bound=radius_mm, workers=workers)
-    hit = np.isfinite(dist)
-    idx, pts = idx[hit], pts[hit]
-    out = []
-    for k, sec in enumerate(all_sections):
-        mine = owner[idx] == k
-        st = idx[mine] - first[k]
-        out.append(polar(sec, st, pts[mine]))
-    return out
-
-
-def near(centres: FloatArray, points: FloatArray, radius_mm: float) -> NDArray[np.bool_]:
-    """A cheap superset of the points within ``radius_mm`` of some centre: those in a cube
-    (edge ``radius_mm / CUBES``) that some centre's cube is near enough to hold such a point.
-
-    Why: most of a panel's points are far from every corner, and a boolean grid lookup
-    is several times cheaper per point than the tree's nearest-neighbour query.
-    """
-    cell = radius_mm / CUBES
-    r = CUBES + 1
-    lo = np.minimum(points.min(axis=0), centres.min(axis=0)) - (r + 1) * cell
-    dims = np.floor((np.maximum(points.max(axis=0), centres.max(axis=0)) - lo) / cell) + r + 2
-    if float(np.prod(dims)) > 4e8:  # a grid too big to hold: no pre-selection
-        return np.ones(len(points), bool)
-    occupied = np.zeros(dims.astype(np.int64), bool)
-    c = np.unique(np.floor((centres - lo) / cell).astype(np.int64), axis=0)
-    offsets = np.stack(np.meshgrid(*[np.arange(-r, r + 1)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    gap = np.linalg.norm(np.maximum(np.abs(offsets) - 1, 0), axis=1) * cell  # nearest corners
-    for d in offsets[gap <= radius_mm]:
-        k = c + d
-        occupied[k[:, 0], k[:, 1], k[:, 2]] = True
-    dims_i = occupied.shape
-    flat = np.floor((points[:, 0] - lo[0]) / cell).astype(np.int64) * dims_i[1]
-    flat += np.floor((points[:, 1] - lo[1]) / cell).astype(np.int64)
-    flat *= dims_i[2]
-    flat += np.floor((points[:, 2] - lo[2]) / cell).astype(np.int64)
-    return occupied.ravel()[flat]
+    x: FloatArray
+    y: FloatArray
 
 
 def polar(sec: Sections, station: NDArray[np.int64], pts: FloatArray) -> Assigned:
-    """Section coordinates of ``pts`` (K, 3), each in its station's plane."""
-    v = pts - sec.view[station]
-    frames = np.stack([sec.tangent, sec.x_axis, sec.y_axis], axis=1)[station]  # (K, 3, 3)
-    along, x, y = np.einsum("kij,kj->ik", frames, v)
-    return Assigned(station.astype(np.int64), np.arctan2(y, x), np.hypot(x, y), along)
+    """Section coordinates of ``pts`` (K, 3), each in its station's plane.
+
+    Points sorted by station (as ``_bands`` gives them) take their station's frame by
+    ``np.repeat``, about twice as fast as gathering it point by point.
+    """
+    frames = np.stack([sec.tangent, sec.x_axis, sec.y_axis], axis=1)  # (M, 3, 3)
+    if station.size and np.all(station[1:] >= station[:-1]):
+        counts = np.bincount(station, minlength=len(sec))
+        v = pts - np.repeat(sec.view, counts, axis=0)
+        along, x, y = np.einsum("kij,kj->ik", np.repeat(frames, counts, axis=0), v)
+    else:
+        v = pts - sec.view[station]
+        along, x, y = np.einsum("kij,kj->ik", frames[station], v)
+    return Assigned(station.astype(np.int64), np.arctan2(y, x), np.hypot(x, y), along, x, y)
 
 
 def face_rho(sec: Sections, phi: FloatArray) -> tuple[FloatArray, FloatArray]:
