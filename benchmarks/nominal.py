@@ -177,18 +177,20 @@ def design_normals(spec: PanelSpec) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def nominal_csv_with_normals(spec: PanelSpec, normals: bool) -> str:
-    """The simulator's ``<stem>.nominal.csv`` (part frame), optionally with normal columns."""
+def nominal_csv_with_normals(spec: PanelSpec, normals: bool, kinds: bool = False) -> str:
+    """The simulator's ``<stem>.nominal.csv`` (part frame), optionally with normal columns
+    and the design seam kinds (``kind``: web or step, as the simulator's profiles make)."""
     shift = np.array([spec.skin.length_mm / 2.0, 0.0, 0.0])
     extra = design_normals(spec) if normals else {}
     head = "seam,x,y,z" + (",skin_nx,skin_ny,skin_nz,wall_nx,wall_ny,wall_nz" if normals else "")
-    rows = [head]
+    rows = [head + (",kind" if kinds else "")]
     for c in nominal_seams(spec):
         cols = [c.points + shift]
         if normals:
             cols += list(extra[c.id])
+        tail = f",{c.kind}" if kinds else ""
         for v in np.hstack(cols):
-            rows.append(c.id + "," + ",".join(f"{x:.6f}" for x in v))
+            rows.append(c.id + "," + ",".join(f"{x:.6f}" for x in v) + tail)
     return "\n".join(rows) + "\n"
 
 

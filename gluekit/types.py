@@ -135,6 +135,8 @@ class SeamPoints:
     def __post_init__(self) -> None:
         pts = frozen_array(self.points, (None, 3), f"SeamPoints[{self.id}].points")
         n = pts.shape[0]
+        if self.kind not in (None, "web", "step"):
+            raise ValueError(f"NominalSeam[{self.id}]: kind {self.kind!r}; expected web or step")
         object.__setattr__(self, "points", pts)
         for name in ("skin_normals", "wall_normals"):
             arr = frozen_array(getattr(self, name), (None, 3), f"SeamPoints[{self.id}].{name}")
@@ -587,6 +589,10 @@ class NominalSeam:
     skin_normals, wall_normals : optional (N, 3) unit vectors pointing into the
         air (out of the skin, out of the stringer's face), part frame.
     line : the file line of the seam's first point (1-based; 0 when unknown).
+    kind : optional design seam kind, as the extractor labels found seams
+        (``Curve.kind``): ``step`` at a foot-flange edge, ``web`` where a wall stands
+        on the skin; None when the file does not say. Breaks symmetries that
+        positions and normals alone leave (auto placement).
     """
 
     id: str
@@ -594,12 +600,15 @@ class NominalSeam:
     skin_normals: FloatArray | None = None
     wall_normals: FloatArray | None = None
     line: int = 0
+    kind: SeamKind | None = None
 
     def __post_init__(self) -> None:
         pts = frozen_array(self.points, (None, 3), f"NominalSeam[{self.id}].points")
         if pts.shape[0] < 2:
             raise ValueError(f"NominalSeam[{self.id}]: expected at least 2 points")
         n = pts.shape[0]
+        if self.kind not in (None, "web", "step"):
+            raise ValueError(f"NominalSeam[{self.id}]: kind {self.kind!r}; expected web or step")
         object.__setattr__(self, "points", pts)
         for name in ("skin_normals", "wall_normals"):
             arr = _optional(getattr(self, name), (None, 3), f"NominalSeam[{self.id}].{name}", n)

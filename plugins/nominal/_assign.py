@@ -7,6 +7,17 @@ count. Curves overlapping on one seam by more than ``OVERLAP_MM`` are re-assigne
 to one with the free seams near them (positions alone can put a deformed seam nearer
 its neighbour's design place). Each assigned curve's samples are then measured on its
 own seam only.
+
+Seam kinds (``web``/``step``), when the design file gives them, weigh in the cost
+only: a curve the extractor calls ``web`` assigned to a design ``step`` costs as if
+it were unmatched. They do not change the assignment (positions decide where a
+curve belongs), but they set apart placements that positions and normals alone
+leave symmetric (a Z stringer's web side turned onto its foot side). Only that
+direction counts: ``web`` means the extractor measured a wall of at least its
+``web_height_mm`` (10 mm) standing on the skin, which a foot flange's edge (a
+thickness high) never shows, while a web seen only near its foot is measured
+lower and called ``step`` (3 of the ~30 web seams of the nominal benchmark's first
+30 panels; no step was ever called a web).
 """
 
 from __future__ import annotations
@@ -14,7 +25,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from gluekit_plugins.nominal._geometry import FloatArray, Polylines, Projection, Samples
+from gluekit_plugins.nominal._geometry import (
+    KIND_CODES,
+    FloatArray,
+    Polylines,
+    Projection,
+    Samples,
+)
 from scipy.optimize import linear_sum_assignment
 
 COMPAT_COS = 0.5
@@ -43,7 +60,8 @@ class Fit:
 
     part_from_scan : 4×4. assignment : per found curve, the nominal seam index or -1.
     matched_mm : found length assigned and within the gate. rms_mm : RMS of its distances.
-    cost_mm2 : mean over all found length of min(distance, gate)², unmatched = gate².
+    cost_mm2 : mean over all found length of min(distance, gate)², unmatched = gate²,
+    and so is a found web assigned to a design step. kind_mismatch_mm : that length.
     """
 
     part_from_scan: FloatArray
@@ -51,6 +69,7 @@ class Fit:
     matched_mm: float
     rms_mm: float
     cost_mm2: float
+    kind_mismatch_mm: float = 0.0
 
 
 def compatible(moved: Samples, nominal: Polylines, vertex: np.ndarray) -> np.ndarray:
@@ -91,8 +110,22 @@ def fit_projection(
     sq = float(np.sum(w * dist[sel] ** 2))
     rms = float(np.sqrt(sq / matched)) if matched > 0 else np.inf
     total = float(found.weight.sum())
-    cost = (sq + (total - matched) * gate_mm**2) / total if total > 0 else 0.0
-    return Fit(part_from_scan, tuple(int(a) for a in assign), matched, rms, cost), foot
+    other = kind_mismatch(found, nominal, assign, n_curves)[found.curve] & sel
+    w_other = found.weight[other]
+    mismatch = float(w_other.sum())
+    sq_kind = sq - float(np.sum(w_other * dist[other] ** 2))
+    cost = (sq_kind + (total - matched + mismatch) * gate_mm**2) / total if total > 0 else 0.0
+    fit = Fit(part_from_scan, tuple(int(a) for a in assign), matched, rms, cost, mismatch)
+    return fit, foot
+
+
+def kind_mismatch(
+    found: Samples, nominal: Polylines, assign: np.ndarray, n_curves: int
+) -> np.ndarray:
+    """(n_curves,) bool: a found ``web`` assigned to a design ``step`` (module docstring)."""
+    fk = found.curve_kinds(n_curves)
+    nk = np.where(assign >= 0, nominal.kinds[np.maximum(assign, 0)], -1)
+    return (fk == KIND_CODES["web"]) & (nk == KIND_CODES["step"])
 
 
 def assign_curves(

@@ -6,20 +6,25 @@ recipe key that named the file.
 
 CSV (``*.csv``): a header, then one row per point, part frame, mm::
 
-    seam,x,y,z[,skin_nx,skin_ny,skin_nz,wall_nx,wall_ny,wall_nz]
+    seam,x,y,z[,skin_nx,skin_ny,skin_nz,wall_nx,wall_ny,wall_nz][,kind]
 
 Columns in any order; the normal groups are optional, each all or nothing (unit
-vectors into the air: out of the skin, out of the stringer's face). A seam's rows
-are contiguous and ordered along it. Blank lines are skipped.
+vectors into the air: out of the skin, out of the stringer's face). ``kind``
+(optional) is the seam's kind as the extractor labels it, ``step`` (a foot
+flange's edge) or ``web`` (a wall standing on the skin), the same on every row of
+a seam; it lets auto placement tell apart layouts that positions and normals
+alone leave symmetric. A seam's rows are contiguous and ordered along it. Blank
+lines are skipped.
 
 JSON (``*.json``)::
 
     {"frame": "part", "units": "mm",
      "seams": [{"id": "s01-left-step", "points": [[x, y, z], ...],
-                "skin_normal": [nx, ny, nz], "wall_normal": [[nx, ny, nz], ...]}]}
+                "skin_normal": [nx, ny, nz], "wall_normal": [[nx, ny, nz], ...],
+                "kind": "step"}]}
 
 ``skin_normal`` / ``wall_normal`` are optional: one vector for the whole seam or one
-per point.
+per point; ``kind`` (optional) as the CSV column.
 
 Checks: known columns/keys; numbers finite; normals of unit length (±10 %, then
 normalised); ids non-empty and unique, a CSV seam's rows contiguous; at least 2
@@ -46,7 +51,9 @@ MIN_SPAN_MM = 20.0
 REQUIRED = ("seam", "x", "y", "z")
 SKIN = ("skin_nx", "skin_ny", "skin_nz")
 WALL = ("wall_nx", "wall_ny", "wall_nz")
-COLUMNS_TEXT = "seam,x,y,z then optionally " + ",".join(SKIN + WALL)
+KIND = "kind"
+KINDS = ("web", "step")
+COLUMNS_TEXT = "seam,x,y,z then optionally " + ",".join((*SKIN, *WALL, KIND))
 RIGID_TOL = 1e-5
 
 
@@ -103,7 +110,7 @@ def _check_sizes(seams: list[NominalSeam], where: Any) -> None:
             )
 
 
-def _seam(sid: str, line: int, pts: Any, skin: Any, wall: Any) -> NominalSeam:
+def _seam(sid: str, line: int, pts: Any, skin: Any, wall: Any, kind: Any = None) -> NominalSeam:
     """A seam with repeated consecutive points dropped; ValueError unless 2 points are left."""
     p = np.asarray(pts, dtype=float)
     keep = np.ones(len(p), dtype=bool)
@@ -113,8 +120,16 @@ def _seam(sid: str, line: int, pts: Any, skin: Any, wall: Any) -> NominalSeam:
     pick = [None if a is None else np.asarray(a, dtype=float)[keep] for a in (skin, wall)]
     pick = [None if a is None else a / np.linalg.norm(a, axis=1, keepdims=True) for a in pick]
     return NominalSeam(
-        id=sid, points=p[keep], skin_normals=pick[0], wall_normals=pick[1], line=line
+        id=sid, points=p[keep], skin_normals=pick[0], wall_normals=pick[1], line=line, kind=kind
     )
+
+
+def _kind(value: Any, sid: str) -> str:
+    """A seam kind (``web`` or ``step``, any case); ValueError otherwise."""
+    text = value.strip().lower() if isinstance(value, str) else value
+    if text not in KINDS:
+        raise ValueError(f"seam {sid!r}: kind {value!r}; expected web or step")
+    return str(text)
 
 
 def _unit(vec: list[float], what: str) -> list[float]:
@@ -130,7 +145,7 @@ def _unit(vec: list[float], what: str) -> list[float]:
 
 def _csv_header(path: Path, header: list[str]) -> dict[str, int]:
     cols = [h.strip().lower() for h in header]
-    known = REQUIRED + SKIN + WALL
+    known = (*REQUIRED, *SKIN, *WALL, KIND)
     for c in cols:
         if c not in known:
             raise ValueError(f"{path}:1: unknown column {c!r}; expected {COLUMNS_TEXT}")
@@ -235,11 +250,28 @@ def _csv_seams(path: Path, text: str) -> list[NominalSeam]:
         v = vals[a:b]
         skin = v[:, 3:6] if has_skin else None
         wall = v[:, 6:9] if has_skin and has_wall else (v[:, 3:6] if has_wall else None)
+        kind = _csv_kind(path, rows[a:b], cols, sid) if KIND in cols else None
         try:
-            out.append(_seam(sid, rows[a][0], v[:, :3], skin, wall))
+            out.append(_seam(sid, rows[a][0], v[:, :3], skin, wall, kind))
         except ValueError as err:
             raise ValueError(f"{path}:{rows[a][0]}: {err}") from None
     return out
+
+
+def _csv_kind(path: Path, rows: list[tuple[int, list[str]]], cols: dict[str, int], sid: str) -> str:
+    """The seam's ``kind`` column: web or step, the same on every row of the seam."""
+    first = None
+    for line, row in rows:
+        try:
+            kind = _kind(row[cols[KIND]], sid)
+        except ValueError as err:
+            raise ValueError(f"{path}:{line}: {err}") from None
+        if first is not None and kind != first:
+            raise ValueError(
+                f"{path}:{line}: seam {sid!r}: kind {kind!r} after {first!r}: one kind per seam"
+            )
+        first = kind
+    return str(first)
 
 
 # ---------------------------------------------------------------- JSON
@@ -344,9 +376,9 @@ def _json_seam(at: _JsonWhere, i: int, entry: Any) -> NominalSeam:
     if not isinstance(entry, dict):
         raise at.fail(keys, 'expected {"id": ..., "points": [[x, y, z], ...]}')
     for key in entry:
-        if key not in ("id", "points", "skin_normal", "wall_normal"):
+        if key not in ("id", "points", "skin_normal", "wall_normal", KIND):
             raise at.fail(
-                (*keys, key), "unknown key; expected id, points, skin_normal, wall_normal"
+                (*keys, key), "unknown key; expected id, points, skin_normal, wall_normal, kind"
             )
     sid = entry.get("id")
     if not isinstance(sid, str) or not sid.strip():
@@ -360,8 +392,14 @@ def _json_seam(at: _JsonWhere, i: int, entry: Any) -> NominalSeam:
         else _json_vectors(at, (*keys, k), entry[k], len(pts), unit=True)
         for k in ("skin_normal", "wall_normal")
     ]
+    kind = None
+    if entry.get(KIND) is not None:
+        try:
+            kind = _kind(entry[KIND], sid.strip())
+        except ValueError as err:
+            raise at.fail((*keys, KIND), str(err)) from None
     try:
-        return _seam(sid.strip(), 0, pts, normals[0], normals[1])
+        return _seam(sid.strip(), 0, pts, normals[0], normals[1], kind)
     except ValueError as err:
         raise at.fail(keys, str(err)) from None
 

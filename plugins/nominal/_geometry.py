@@ -14,6 +14,13 @@ from scipy.spatial import cKDTree
 from gluekit.api import Curve, FloatArray
 
 IntArray = NDArray[np.int64]
+#: Seam kinds as small integers (``Polylines.kinds``, ``Samples.kind``); -1: not known.
+KIND_CODES = {"web": 0, "step": 1}
+
+
+def kind_code(kind: str | None) -> int:
+    """The code of a seam kind (``web``, ``step``), -1 for None or any other."""
+    return KIND_CODES.get(kind or "", -1)
 
 
 def unit_rows(v: FloatArray) -> FloatArray:
@@ -93,6 +100,7 @@ class Polylines:
     normal) space: a query with its own normals finds the nearest vertex whose
     faces point the same way, so the far side of a stringer is never taken for the
     near one. ``skin`` / ``wall`` are the vertices' normals (None when not given).
+    ``kinds`` : (polylines,) seam kind codes (``kind_code``; -1 where not given).
     """
 
     def __init__(
@@ -101,6 +109,7 @@ class Polylines:
         step_mm: float,
         normal_mm: float = 0.0,
         uniform: bool = False,
+        kinds: list[str | None] | None = None,
     ) -> None:
         pts, seam, s, skin, wall = [], [], [], [], []
         for i, (p, sk, wa) in enumerate(lines):
@@ -114,6 +123,7 @@ class Polylines:
         self.seam = np.concatenate(seam)
         self.s = np.concatenate(s)
         self.lengths = np.array([x[-1] for x in s])
+        self.kinds = np.array([kind_code(k) for k in (kinds or [None] * len(lines))])
         self.starts = np.cumsum([0] + [len(x) for x in pts])
         self.skin = np.concatenate(skin) if all(x is not None for x in skin) else None
         self.wall = np.concatenate(wall) if all(x is not None for x in wall) else None
@@ -203,7 +213,8 @@ class Polylines:
 @dataclass(frozen=True)
 class Samples:
     """Points along found curves: (N, 3) ``points``, ``curve`` index, arc length ``s``,
-    ``weight`` (mm of curve each sample stands for), unit ``skin``/``wall`` normals."""
+    ``weight`` (mm of curve each sample stands for), unit ``skin``/``wall`` normals,
+    and the curve's seam ``kind`` code per sample (``kind_code``; None: not known)."""
 
     points: FloatArray
     curve: IntArray
@@ -211,6 +222,14 @@ class Samples:
     weight: FloatArray
     skin: FloatArray
     wall: FloatArray
+    kind: IntArray | None = None
+
+    def curve_kinds(self, n_curves: int) -> IntArray:
+        """(n_curves,) each curve's kind code (-1: not known)."""
+        out = np.full(n_curves, -1, dtype=np.int64)
+        if self.kind is not None:
+            out[self.curve] = self.kind
+        return out
 
     def moved(self, a_from_b: FloatArray) -> Samples:
         """The samples mapped by a rigid 4×4 (points and normals)."""
@@ -222,6 +241,7 @@ class Samples:
             self.weight,
             self.skin @ rot.T,
             self.wall @ rot.T,
+            self.kind,
         )
 
 
@@ -239,12 +259,13 @@ def thin(samples: Samples, every: int) -> Samples:
     same = ck[1:] == ck[:-1]
     half = np.where(same, gap, 0.0) / 2.0
     w = np.r_[half, 0.0] + np.r_[0.0, half]
-    return Samples(samples.points[keep], ck, s, w, samples.skin[keep], samples.wall[keep])
+    kind = None if samples.kind is None else samples.kind[keep]
+    return Samples(samples.points[keep], ck, s, w, samples.skin[keep], samples.wall[keep], kind)
 
 
 def sample_curves(curves: list[Curve], step_mm: float) -> Samples:
     """Samples at most ``step_mm`` apart along every curve, in the curves' frame."""
-    pts, cur, ss, ws, skin, wall = [], [], [], [], [], []
+    pts, cur, ss, ws, skin, wall, kind = [], [], [], [], [], [], []
     for i, c in enumerate(curves):
         u, s, p = c.sample(step_mm)
         seg = np.diff(s)
@@ -252,6 +273,7 @@ def sample_curves(curves: list[Curve], step_mm: float) -> Samples:
         sk, wa = c.normals_at(u)
         pts.append(p)
         cur.append(np.full(len(p), i))
+        kind.append(np.full(len(p), kind_code(c.kind), dtype=np.int64))
         ss.append(s)
         skin.append(sk)
         wall.append(wa)
@@ -259,7 +281,7 @@ def sample_curves(curves: list[Curve], step_mm: float) -> Samples:
         z = np.zeros((0, 3))
         return Samples(z, np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), z, z)
     cat = np.concatenate
-    return Samples(cat(pts), cat(cur), cat(ss), cat(ws), cat(skin), cat(wall))
+    return Samples(cat(pts), cat(cur), cat(ss), cat(ws), cat(skin), cat(wall), cat(kind))
 
 
 def kabsch(

@@ -173,10 +173,17 @@ def design_symmetry(nominal: Polylines, seam_ids: list[str], gate_mm: float) -> 
     if skin is None:
         skin = np.tile(axes(nominal.points, nominal.seam, nominal.weights(), None)[1], (n, 1))
     wall = nominal.wall if nominal.wall is not None else np.zeros((n, 3))
-    own = Samples(nominal.points, nominal.seam, nominal.s, nominal.weights(), skin, wall)
+    own = Samples(
+        nominal.points, nominal.seam, nominal.s, nominal.weights(), skin, wall, _own_kinds(nominal)
+    )
     coarse = thin(own, max(1, n // 1000))
     reason = place(coarse, own, nominal, gate_mm, seam_ids, seam_ids).reason
     return reason if "design is symmetric" in reason else ""
+
+
+def _own_kinds(nominal: Polylines) -> np.ndarray:
+    """(P,) the kind code of each design vertex's seam."""
+    return nominal.kinds[nominal.seam]
 
 
 def _promising(first: list[Fit]) -> list[Fit]:
@@ -254,12 +261,20 @@ def nearly_as_good(best: Fit, other: Fit | None) -> bool:
 
 
 def _conflict(a: tuple[int, ...], b: tuple[int, ...]) -> bool:
-    return any(x >= 0 and y >= 0 and x != y for x, y in zip(a, b, strict=True))
+    """The two assignments name the found seams differently: a curve on another design
+    seam, or a design seam taken by other curves (none in common)."""
+    if any(x >= 0 and y >= 0 and x != y for x, y in zip(a, b, strict=True)):
+        return True
+    for j in set(a) & set(b) - {-1}:
+        if not {i for i, x in enumerate(a) if x == j} & {i for i, y in enumerate(b) if y == j}:
+            return True
+    return False
 
 
 def symmetric(nominal: Polylines, rel: FloatArray) -> bool:
     """True when the rigid ``rel`` (part → part) maps the design onto itself: at least
-    ``SYMMETRY_FRACTION`` of its length within ``SYMMETRY_MM``, normals agreeing."""
+    ``SYMMETRY_FRACTION`` of its length within ``SYMMETRY_MM``, normals and seam kinds
+    (where the file gives them) agreeing."""
     n = len(nominal.points)
     z = np.zeros((n, 3))
     own = Samples(
@@ -273,6 +288,8 @@ def symmetric(nominal: Polylines, rel: FloatArray) -> bool:
     moved = own.moved(rel)
     pr = nominal.project(moved.points, moved.skin, moved.wall)
     ok = (pr.dist <= SYMMETRY_MM) & compatible(moved, nominal, pr.vertex)
+    mine, theirs = _own_kinds(nominal), nominal.kinds[pr.seam]
+    ok &= (mine < 0) | (theirs < 0) | (mine == theirs)
     return float(own.weight[ok].sum()) >= SYMMETRY_FRACTION * float(own.weight.sum())
 
 
@@ -304,14 +321,9 @@ def _ambiguity(
     flips = float(rel[:3, :3] @ axes_n[:, 1] @ axes_n[:, 1]) < 0
     if flips and not has_normals:
         hint += ", or skin and wall normals in the nominal file"
-    i = next(
-        k
-        for k, (x, y) in enumerate(zip(best.assignment, rival.assignment, strict=True))
-        if x >= 0 and y >= 0 and x != y
-    )
-    example = (
-        f"found {curve_ids[i]} is {seam_ids[best.assignment[i]]} or {seam_ids[rival.assignment[i]]}"
-    )
+    if np.all(nominal.kinds < 0):
+        hint += "; seam kinds (a kind column, web or step) in the nominal file may also tell"
+    example = _example(best.assignment, rival.assignment, curve_ids, seam_ids)
     if symmetric(nominal, rel):
         return (
             f"auto placement ambiguous: the design is symmetric: {what} it is the same layout "
@@ -323,3 +335,16 @@ def _ambiguity(
         f"{best.matched_mm:.0f} mm matched) but names them differently ({example}); the found "
         f"seams cannot tell these apart: {hint}"
     )
+
+
+def _example(
+    a: tuple[int, ...], b: tuple[int, ...], curve_ids: list[str], seam_ids: list[str]
+) -> str:
+    """One difference of two conflicting assignments (``_conflict``), in words."""
+    for i, (x, y) in enumerate(zip(a, b, strict=True)):
+        if x >= 0 and y >= 0 and x != y:
+            return f"found {curve_ids[i]} is {seam_ids[x]} or {seam_ids[y]}"
+    j = next(j for j in sorted(set(a) & set(b) - {-1}))
+    mine = [curve_ids[i] for i, x in enumerate(a) if x == j and b[i] != j]
+    theirs = [curve_ids[i] for i, y in enumerate(b) if y == j and a[i] != j]
+    return f"{seam_ids[j]} is found {', '.join(mine)} or {', '.join(theirs)}"

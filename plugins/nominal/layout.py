@@ -145,9 +145,10 @@ def run(curves: list[Curve], params: NominalParams, ctx: RunContext) -> NominalR
     t0 = time.perf_counter()
     layout = params.layout
     lines = [(s.points, s.skin_normals, s.wall_normals) for s in layout.seams]
+    kinds = [s.kind for s in layout.seams]
     ids = [c.seam_id for c in curves]
-    fine_nominal = Polylines(lines, NOMINAL_MM)
-    search = Polylines(lines, REGISTER_NOMINAL_MM, NORMAL_MM, uniform=True)
+    fine_nominal = Polylines(lines, NOMINAL_MM, kinds=kinds)
+    search = Polylines(lines, REGISTER_NOMINAL_MM, NORMAL_MM, uniform=True, kinds=kinds)
     fine = sample_curves(curves, FINE_MM)
     given, registration = _given(params, ctx)
     reasons: list[str] = []
@@ -258,7 +259,8 @@ def symmetry(params: NominalParams) -> str:
     needs a fixture placement.
     """
     lines = [(s.points, s.skin_normals, s.wall_normals) for s in params.layout.seams]
-    search = Polylines(lines, REGISTER_NOMINAL_MM, NORMAL_MM, uniform=True)
+    kinds = [s.kind for s in params.layout.seams]
+    search = Polylines(lines, REGISTER_NOMINAL_MM, NORMAL_MM, uniform=True, kinds=kinds)
     return design_symmetry(search, [s.id for s in params.layout.seams], params.match_mm)
 
 
