@@ -10,11 +10,18 @@ simulated, filtered, extracted and fitted with the sample recipe's settings
 (``recipes/stringer-panel.yaml``: voxel, radius outlier, corner, bspline), then
 ``nominal.layout`` compares the found seams with ``<stem>.nominal.csv``:
 
-* auto placement with normals (the CSV plus skin/wall normal columns computed here
-  from the design, see ``design_normals``) and from positions only: % of panels where
-  every found seam is named right (extra stringers' seams unexpected), refused (the
-  design maps onto itself, or another placement fits nearly as well, or placement
-  failed) and wrong (must be 0);
+* auto placement with normals and seam kinds (the CSV plus skin/wall normal columns
+  computed here from the design, see ``design_normals``, and the ``kind`` column), with
+  normals only, and from positions only: % of panels where every found seam is named
+  right (extra stringers' seams unexpected), refused (the design maps onto itself, or
+  another placement fits nearly as well, or placement failed) and wrong (must be 0);
+* which panels no method could place (``whole_panel_symmetric``: the built panel, skin
+  extent and every stringer's cross-section, is explained as well by the design
+  turned 180° — evenly spaced T or hat stringers, a missing end stringer among them),
+  and which the found seams alone cannot (the plugin's ``symmetry`` extra on the full
+  file: positions, normals and kinds map onto themselves, e.g. Z or L stringers with a
+  heel, J stringers — their profile or the skin edges would tell, which this method
+  does not read);
 * given placement (the truth's ``tracker_from_part``): each fully covered seam's
   reported deviation mean/max against the simulator's true deviation;
 * missing and extra stringers reported (every truly missing seam in ``missing``, every
@@ -44,6 +51,7 @@ import yaml
 from gluekit_plugins.nominal._geometry import Polylines
 from gluekit_plugins.nominal.layout import NominalParams
 from gluekit_plugins.nominal.layout import plugin as nominal
+from gluekit_plugins.nominal.layout import symmetry as seams_symmetry
 from gluekit_plugins.sim import PanelSpec, ScannerSpec, SkinSpec, StringerSpec, simulate_panel
 from gluekit_plugins.sim.geometry import PanelShape, stringer_centres
 from gluekit_plugins.sim.nominal import design_spec, nominal_seams
@@ -57,6 +65,9 @@ REPO = Path(__file__).resolve().parents[1]
 RECIPE = REPO / "recipes" / "stringer-panel.yaml"
 PROFILES = ("z", "l", "t", "j", "hat")
 CACHE_VERSION = 2
+#: auto-placement modes: name → (normal columns, kind column) in the design CSV
+MODES = {"kinds": (True, True), "normals": (True, False), "positions": (False, False)}
+SAME_MM = 0.5
 
 
 def _stringer(rng: np.random.Generator, prof: str) -> dict:
@@ -194,6 +205,53 @@ def nominal_csv_with_normals(spec: PanelSpec, normals: bool, kinds: bool = False
     return "\n".join(rows) + "\n"
 
 
+def whole_panel_symmetric(spec: PanelSpec) -> bool:
+    """True when the design turned 180° about the skin normal explains the whole built
+    panel as well as the true placement: no scan, of seams, profiles or skin, can tell.
+
+    The turn that keeps the skin's extent across the stringers (y → y_lo + y_hi − y;
+    along the stringers the design is symmetric: every stringer runs the full length)
+    must carry as many built stringers onto designed ones of the same cross-section
+    (mirrored outline within ``SAME_MM``, centre within ``SAME_MM``) as the truth does.
+    Bow, sag, twist and shifts are deformation and ignored; so is the skin curvature
+    (a cylinder maps onto itself turned about any of its normals, up to a rotation about
+    its axis).
+    """
+    centres = stringer_centres(spec)
+    c = float(centres.min() + centres.max())  # skin margins are alike on both sides
+    designed = [i for i, s in enumerate(spec.stringers) if s.in_nominal]
+    built = [i for i, s in enumerate(spec.stringers) if s.present]
+
+    def outline(s: StringerSpec, mirror: bool) -> np.ndarray:
+        o = make_outline(
+            s.profile,
+            s.thickness_mm,
+            s.web_height_mm,
+            s.foot_width_mm,
+            s.top_flange_mm,
+            s.heel_mm,
+            s.crown_width_mm,
+            s.wall_angle_deg,
+            mirror,
+        )
+        return o.vw
+
+    def same(a: np.ndarray, b: np.ndarray) -> bool:
+        return a.shape == b.shape and bool(np.abs(a - b).max() <= SAME_MM)
+
+    truth = len(set(built) & set(designed))
+    turned = 0
+    for i in built:
+        s = spec.stringers[i]
+        mine = outline(s, not s.mirror)
+        turned += any(
+            abs(centres[j] - (c - centres[i])) <= SAME_MM
+            and same(outline(spec.stringers[j], spec.stringers[j].mirror), mine)
+            for j in designed
+        )
+    return truth > 0 and turned == truth
+
+
 def _recipe_plugins() -> list:
     """(plugin, params) of the sample recipe's filters, extractor and fitter."""
     recipe = yaml.safe_load(RECIPE.read_text())
@@ -311,10 +369,13 @@ def evaluate(panel: dict, folder: Path) -> dict:
     ids = true_ids(curves, truth)
     designed = set(truth["nominal"]["seams"])
     row: dict = {"seed": panel["seed"], "n_seams": len(designed), "found": len(curves)}
-    for mode, normals in (("normals", True), ("positions", False)):
+    row["panel_symmetric"] = whole_panel_symmetric(spec)
+    for mode, (normals, kinds) in MODES.items():
         path = folder / f"{spec.name}-{mode}.csv"
-        path.write_text(nominal_csv_with_normals(spec, normals))
+        path.write_text(nominal_csv_with_normals(spec, normals, kinds))
         params = NominalParams.model_validate({"seams": str(path)})
+        if mode == "kinds":
+            row["seams_symmetric"] = bool(seams_symmetry(params))
         t0 = time.process_time()  # CPU: the machine may be shared
         rep = nominal.run(curves, params, RunContext())
         row[mode] = judge(rep, ids, designed)
@@ -367,7 +428,7 @@ def _pct(n: int, total: int) -> str:
 COLS = ("right%", "refused%", "(symm.", "ambig.", "doubt", "failed)", "wrong%", "cpu_mean")
 
 
-def _auto_row(label: str, rows: list[dict], mode: str) -> str:
+def _auto_row(label: str, rows: list[dict], mode: str, width: int = 26) -> str:
     n = len(rows)
     c = Counter(r[mode] for r in rows)
     refused = sum(v for k, v in c.items() if k.startswith("refused"))
@@ -376,7 +437,7 @@ def _auto_row(label: str, rows: list[dict], mode: str) -> str:
     cells += [_pct(c["refused-ambiguous"], n), _pct(c["refused-doubt"], n)]
     cells += [_pct(c["refused-failed"], n), _pct(c["wrong"], n)]
     cells += [f"{statistics.mean(times):.2f}"] if times else ["-"]
-    return f"{label:26s} " + " ".join(f"{v.strip():>8s}" for v in cells) + f"  ({n} panels)"
+    return f"{label:{width}s} " + " ".join(f"{v.strip():>8s}" for v in cells) + f"  ({n} panels)"
 
 
 def _deviation_rows(rows: list[dict]) -> None:
@@ -409,13 +470,21 @@ def _deviation_rows(rows: list[dict]) -> None:
 def print_table(rows: list[dict]) -> None:
     n = len(rows)
     print(f"\n{n} panels ({sum(r['n_seams'] for r in rows)} design seams)")
-    head = f"{'auto placement':26s} " + " ".join(f"{c:>8s}" for c in COLS)
+    head = f"{'auto placement':34s} " + " ".join(f"{c:>8s}" for c in COLS)
     print(head)
     print("-" * len(head))
-    for mode, label in (("normals", "with normals"), ("positions", "positions only")):
-        print(_auto_row(label, rows, mode))
-        asym = [r for r in rows if r[mode] != "refused-symmetric"]
-        print(_auto_row("  designs not symmetric", asym, mode))
+    ambiguous = [r for r in rows if r["panel_symmetric"]]
+    decidable = [r for r in rows if not r["panel_symmetric"]]
+    labels = {"kinds": "normals + kinds", "normals": "normals", "positions": "positions only"}
+    for mode, label in labels.items():
+        print(_auto_row(label, rows, mode, 34))
+        print(_auto_row("  whole panel symmetric (no method)", ambiguous, mode, 34))
+        print(_auto_row("  decidable", decidable, mode, 34))
+        if mode == "kinds":
+            seams = [r for r in decidable if r["seams_symmetric"]]
+            other = [r for r in decidable if not r["seams_symmetric"]]
+            print(_auto_row("    seams symmetric (profile/skin)", seams, mode, 34))
+            print(_auto_row("    seams not symmetric", other, mode, 34))
     _deviation_rows(rows)
     ms, mr = (sum(r["missing"][k] for r in rows) for k in (0, 1))
     es, er = (sum(r["extra"][k] for r in rows) for k in (0, 1))
@@ -426,10 +495,13 @@ def print_table(rows: list[dict]) -> None:
         f"found seams reported unexpected: {er}/{es} ({pe} panels); design seams the extractor "
         f"missed (reported missing too): {sum(r['extractor_missed'] for r in rows)}"
     )
-    for mode in ("normals", "positions"):
-        for r in rows:
-            if r[mode] in ("wrong", "refused-ambiguous", "refused-failed", "refused-doubt"):
-                print(f"  #{r['seed']} {mode}: {r[mode]}: {r[f'{mode}_reason'][:160]}")
+    print("\nnormals + kinds, decidable panels with seams not symmetric that were not right:")
+    for r in decidable:
+        if not r["seams_symmetric"] and r["kinds"] != "right":
+            print(f"  #{r['seed']}: {r['kinds']}: {r['kinds_reason'][:200]}")
+    for mode in MODES:
+        wrong = [r["seed"] for r in rows if r[mode] == "wrong"]
+        print(f"{mode}: wrong on panels {wrong}" if wrong else f"{mode}: wrong on no panel")
 
 
 def main() -> None:

@@ -19,12 +19,17 @@ from gluekit.api import Curve, FitStats, NominalLayout, NominalSeam, apply_trans
 
 @dataclass(frozen=True)
 class Design:
-    """Stringer centres (mm, part y), seam offsets (right, left) from the centre, length."""
+    """Stringer centres (mm, part y), seam offsets (right, left) from the centre, length;
+    optionally the seam kinds (right, left) of every stringer (``web``/``step``)."""
 
     centres: tuple[float, ...]
     offsets: tuple[tuple[float, float], ...]
     length_mm: float = 600.0
     hoop_radius_mm: float | None = None
+    kinds: tuple[str, str] | None = None
+
+    def kind(self, side: str) -> str | None:
+        return None if self.kinds is None else self.kinds[0 if side == "right" else 1]
 
     def seam_ids(self) -> list[str]:
         return [f"s{i:02d}-{side}" for i in range(len(self.centres)) for side in ("right", "left")]
@@ -39,6 +44,7 @@ class Deform:
     sag_mm: float = 0.0
     twist_mm: float = 0.0  # z at the far end, per 100 mm of y
     drop: tuple[str, ...] = ()  # seam ids not found
+    as_step: tuple[str, ...] = ()  # seam ids the extractor calls step whatever they are
     extra_centres: tuple[float, ...] = ()  # stringers built but not designed
     keep: dict[str, tuple[float, float]] = field(default_factory=dict)  # id → found x range
 
@@ -71,24 +77,29 @@ def seam_points(design: Design, i_or_centre: float, side: str, dx: float = 2.0, 
     return pts, n, wall
 
 
-def layout(design: Design, normals: bool = True, step_mm: float = 1.0) -> NominalLayout:
+def layout(
+    design: Design, normals: bool = True, step_mm: float = 1.0, kinds: bool = True
+) -> NominalLayout:
     seams = []
     for i, c in enumerate(design.centres):
         for side in ("right", "left"):
             p, n, w = seam_points(design, (c, design.offsets[i]), side, dx=step_mm)
             sid = f"s{i:02d}-{side}"
-            seams.append(NominalSeam(sid, p, n if normals else None, w if normals else None))
+            nv = (n, w) if normals else (None, None)
+            seams.append(NominalSeam(sid, p, *nv, kind=design.kind(side) if kinds else None))
     return NominalLayout("synthetic", tuple(seams))
 
 
 def write_csv(path: Path, lay: NominalLayout) -> Path:
     normals = lay.has_normals
+    kinds = all(s.kind is not None for s in lay.seams)
     head = "seam,x,y,z" + (",skin_nx,skin_ny,skin_nz,wall_nx,wall_ny,wall_nz" if normals else "")
-    rows = [head]
+    rows = [head + (",kind" if kinds else "")]
     for s in lay.seams:
         for k, p in enumerate(s.points):
             vals = list(p) + (list(s.skin_normals[k]) + list(s.wall_normals[k]) if normals else [])
-            rows.append(s.id + "," + ",".join(f"{v:.6f}" for v in vals))
+            tail = f",{s.kind}" if kinds else ""
+            rows.append(s.id + "," + ",".join(f"{v:.6f}" for v in vals) + tail)
     path.write_text("\n".join(rows) + "\n")
     return path
 
@@ -130,7 +141,9 @@ def found_curves(
                 sel = (p[:, 0] >= lo) & (p[:, 0] <= hi)
                 p, n, w = p[sel], n[sel], w[sel]
             fid = f"{prefix}{len(curves):02d}"
-            curves.append(curve(fid, apply_transform(tracker_from_part, p), n @ rot.T, w @ rot.T))
+            kind = "step" if sid in deform.as_step else (design.kind(side) or "step")
+            pts = apply_transform(tracker_from_part, p)
+            curves.append(curve(fid, pts, n @ rot.T, w @ rot.T, kind))
             truth[fid] = sid
     return curves, truth
 

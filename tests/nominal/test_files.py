@@ -184,3 +184,33 @@ def test_params_compare_and_pickle_with_their_design(tmp_path: Path) -> None:
     assert back == params and hash(back) == hash(params)
     assert [s.id for s in back.layout.seams] == ["a", "b"]
     assert params != NominalParams.model_validate({"seams": str(path), "match_mm": 10.0})
+
+
+def test_seam_kinds_load_from_a_csv_column_and_a_json_key(tmp_path: Path) -> None:
+    body = HEADER + ",kind\n" + "a,0,0,0,Web\na,100,0,0,web\nb,0,30,0,step\nb,100,30,0, STEP\n"
+    lay = load_layout(_csv(tmp_path, body))
+    assert [s.kind for s in lay.seams] == ["web", "step"]
+    path = _json(
+        tmp_path, [{**GOOD, "kind": "step"}, {**GOOD, "id": "b", "points": [[0, 9, 0], [80, 9, 0]]}]
+    )
+    assert [s.kind for s in load_layout(path).seams] == ["step", None]
+
+
+@pytest.mark.parametrize(
+    ("body", "line", "what"),
+    [
+        (
+            HEADER + ",kind\na,0,0,0,web\na,100,0,0,flange\n",
+            3,
+            "kind 'flange'; expected web or step",
+        ),
+        (HEADER + ",kind\na,0,0,0,web\na,100,0,0,step\n", 3, "kind 'step' after 'web'"),
+    ],
+)
+def test_bad_seam_kinds_get_file_line_and_problem(
+    tmp_path: Path, body: str, line: int, what: str
+) -> None:
+    text = _error(_csv(tmp_path, body))
+    assert f"design.csv:{line}: " in text and what in text, text
+    text = _error(_json(tmp_path, [{**GOOD, "kind": "hat"}]))
+    assert "seams[0].kind: seam 'a': kind 'hat'; expected web or step" in text, text

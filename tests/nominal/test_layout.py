@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -228,3 +229,77 @@ def test_a_seam_two_design_seams_fit_alike_is_left_unnamed(tmp_path: Path) -> No
     named = _run(_params(tmp_path, design), curves)  # the normals tell the two sides apart
     assert named.assignment[fid] == "s01-right"
     assert not [r for r in named.reasons if "not assigned" in r]
+
+
+# Evenly spaced Z-like stringers without a heel: the web on the right, the foot's edge
+# on the left, both 10 mm from the centre. Positions and normals map onto themselves
+# turned 180° about the skin normal; the seam kinds do not (a web onto a step).
+Z_EVEN = Design(EVEN.centres, EVEN.offsets, kinds=("web", "step"))
+Z_DEFORM = Deform(bow_mm=(3.0, -2.0, 4.0, -5.0, 1.0), shift_mm=(0.0, 3.0), sag_mm=4.0, twist_mm=1.0)
+symmetry = plugin.extras["symmetry"]
+
+
+def _kinds_params(tmp_path: Path, design: Design, kinds: bool, **kw: object) -> NominalParams:
+    lay = layout(design, True, step_mm=2.0, kinds=kinds)
+    path = write_csv(tmp_path / f"design-{kinds}.csv", lay)
+    return NominalParams.model_validate({"seams": str(path), **kw})
+
+
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_seam_kinds_place_a_layout_positions_leave_symmetric(tmp_path: Path, seed: int) -> None:
+    tracker_from_part = random_rigid(np.random.default_rng(seed))
+    curves, truth = found_curves(Z_EVEN, Z_DEFORM, tracker_from_part)
+    without = _kinds_params(tmp_path, Z_EVEN, kinds=False)
+    (reason,) = _run(without, curves).reasons
+    assert "the design is symmetric" in reason and "kind column" in reason
+    assert "the design is symmetric" in symmetry(without)
+    with_kinds = _kinds_params(tmp_path, Z_EVEN, kinds=True)
+    assert symmetry(with_kinds) == ""
+    report = _run(with_kinds, curves)
+    assert not report.reasons, report.reasons
+    assert report.assignment == truth
+    assert rotation_angle_deg(tracker_from_part, report.tracker_from_part) < 0.5
+    # two webs the extractor took for steps: the other three still tell the turn apart
+    some = replace(Z_DEFORM, as_step=("s00-right", "s03-right"))
+    curves, truth = found_curves(Z_EVEN, some, tracker_from_part)
+    report = _run(with_kinds, curves)
+    assert not report.reasons and report.assignment == truth
+
+
+def test_webs_all_called_steps_leave_the_turn_open_and_are_refused(tmp_path: Path) -> None:
+    webs = tuple(f"s{i:02d}-right" for i in range(5))
+    deform = replace(Z_DEFORM, as_step=webs)
+    curves, _ = found_curves(Z_EVEN, deform, random_rigid(np.random.default_rng(24)))
+    report = _run(_kinds_params(tmp_path, Z_EVEN, kinds=True), curves)
+    assert report.tracker_from_part is None and report.assignment == {}
+    (reason,) = report.reasons
+    assert reason.startswith("auto placement ambiguous: ") and "turned 180°" in reason
+    assert "give tracker_from_part (the fixture's placement" in reason
+
+
+def test_a_layout_symmetric_in_kinds_too_is_refused_with_what_settles_it(tmp_path: Path) -> None:
+    t_even = Design(EVEN.centres, EVEN.offsets, kinds=("step", "step"))  # T-like: feet both sides
+    tracker_from_part = random_rigid(np.random.default_rng(25))
+    curves, truth = found_curves(t_even, Z_DEFORM, tracker_from_part)
+    params = _kinds_params(tmp_path, t_even, kinds=True)
+    assert "the design is symmetric" in symmetry(params)
+    report = _run(params, curves)
+    (reason,) = report.reasons
+    assert "the design is symmetric: turned 180° about the skin normal" in reason
+    assert "no scan can tell them apart: give tracker_from_part (the fixture's placement" in reason
+    assert "kind column" not in reason  # the file has kinds: they do not help here
+    fixture = _placement_file(tmp_path, tracker_from_part)
+    given = _kinds_params(tmp_path, t_even, kinds=True, tracker_from_part=fixture)
+    assert _run(given, curves).assignment == truth
+
+
+def test_an_extra_stringer_like_the_designed_one_is_refused(tmp_path: Path) -> None:
+    # one designed stringer, two built alike, their webs not found: either step is the
+    # designed one (a shift of one pitch), so naming one would be a guess
+    one = Design((0.0,), ((10.0, 25.0),), kinds=("web", "step"))
+    deform = Deform(bow_mm=(2.0,), extra_centres=(160.0,), drop=("s00-right", "x00-right"))
+    curves, _ = found_curves(one, deform, random_rigid(np.random.default_rng(26)))
+    report = _run(_kinds_params(tmp_path, one, kinds=True), curves)
+    assert report.tracker_from_part is None and report.assignment == {}
+    (reason,) = report.reasons
+    assert reason.startswith("auto placement ambiguous: ") and "give tracker_from_part" in reason
