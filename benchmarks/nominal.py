@@ -515,16 +515,22 @@ def main() -> None:
     args = ap.parse_args()
     seeds = list(range(args.seed_from, args.seed_from + args.panels))
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn")) as pool:
-        panels = list(pool.map(simulate_and_fit, seeds, [args.cache] * len(seeds)))
-    print(
-        f"simulated and fitted {len(panels)} panels in {time.perf_counter() - t0:.0f} s",
-        file=sys.stderr,
-    )
     folder = args.cache / "files"
     folder.mkdir(parents=True, exist_ok=True)
-    rows = [evaluate(p, folder) for p in panels]
+    with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn")) as pool:
+        panels = list(pool.map(simulate_and_fit, seeds, [args.cache] * len(seeds)))
+        print(
+            f"simulated and fitted {len(panels)} panels in {time.perf_counter() - t0:.0f} s",
+            file=sys.stderr,
+        )
+        t1 = time.perf_counter()
+        rows = list(pool.map(evaluate, panels, [folder] * len(panels)))
     print_table(rows)
+    cpu = sum(r[f"{m}_s"] for r in rows for m in MODES)
+    print(
+        f"evaluated in {time.perf_counter() - t1:.0f} s wall; auto placement CPU "
+        f"{cpu:.0f} s in all ({len(MODES)} modes)"
+    )
 
 
 if __name__ == "__main__":
