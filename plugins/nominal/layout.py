@@ -66,7 +66,7 @@ class NominalParams(Params):
     """Options of the design comparison."""
 
     seams: str = Field(
-        description="Design seams file, part frame, mm: CSV seam,x,y,z[,skin_n*,wall_n*] or "
+        description="Design seams file, part frame, mm: CSV seam,x,y,z[,skin_n*,wall_n*][,kind] or "
         "JSON; relative to the recipe's folder."
     )
     tracker_from_part: str | None = Field(

@@ -17,8 +17,9 @@ panel has those with ``present``. Seam ids are the truth's
 (``s<index in spec.stringers>-<side>-<kind>``), so a missing stringer's seams are
 in the nominal and not in the truth, an extra one's the other way round.
 
-File ``<stem>.nominal.csv``: header ``seam,x,y,z``, one row per point, part frame,
-mm, 5 decimals; each seam's rows are contiguous and ordered along +x, points at
+File ``<stem>.nominal.csv``: header ``seam,x,y,z,kind``, one row per point, part frame,
+mm, 5 decimals, ``kind`` the seam's ``web``/``step`` (placement evidence, see the
+nominal plugin's ``_files``); each seam's rows are contiguous and ordered along +x, points at
 most 1 mm apart (the truth seam's x stations, subdivided where the 3-D spacing
 would exceed 1 mm).
 """
@@ -72,12 +73,12 @@ def nominal_seams(spec: PanelSpec) -> tuple[Corner, ...]:
 
 
 def nominal_csv(spec: PanelSpec) -> str:
-    """The ``<stem>.nominal.csv`` text: ``seam,x,y,z`` rows in the part frame, mm."""
+    """The ``<stem>.nominal.csv`` text: ``seam,x,y,z,kind`` rows in the part frame, mm."""
     shift = spec.skin.length_mm / 2.0
-    lines = ["seam,x,y,z"]
+    lines = ["seam,x,y,z,kind"]
     for c in nominal_seams(spec):
         p = c.points + np.array([shift, 0.0, 0.0])
-        lines += [f"{c.id},{x:.5f},{y:.5f},{z:.5f}" for x, y, z in p]
+        lines += [f"{c.id},{x:.5f},{y:.5f},{z:.5f},{c.kind}" for x, y, z in p]
     return "\n".join(lines) + "\n"
 
 

@@ -21,9 +21,10 @@ FAST = ScannerSpec(line_pitch_mm=3.0, point_pitch_mm=0.5, tilts_deg=(0.0,))
 
 def _read_csv(text: str) -> dict[str, np.ndarray]:
     rows = list(csv.reader(io.StringIO(text)))
-    assert rows[0] == ["seam", "x", "y", "z"]
+    assert rows[0] == ["seam", "x", "y", "z", "kind"]
     out: dict[str, list] = {}
-    for sid, *xyz in rows[1:]:
+    for sid, *xyz, kind in rows[1:]:
+        assert sid.endswith(f"-{kind}")  # the id's kind (s<i>-<side>-<kind>) is the column's
         out.setdefault(sid, []).append([float(v) for v in xyz])
     return {k: np.array(v) for k, v in out.items()}
 
