@@ -10,7 +10,7 @@ dtype and shape, scalars and strings exactly) and the warnings of each run, on:
   --quick``: 250 mm, voxel 0.5 mm, radius outlier 2 mm / 3, ``min_wall_mm`` 1.5);
 * ``sweep:*``: its random panels (``random_spec``) for a few seeds, 400 mm long;
 * ``blind:*``: a 420 mm L panel whose first pass is made to miss all but the seams'
-  last 150 mm (as ``tests/seams/test_corner.py`` does), so the seams are followed
+  last 150 mm (as ``tests/plugins/extractors/test_corner.py`` does), so the seams are followed
   past their stations several times (``corner._extend_ends``);
 * ``iss3d:*``: the seed paper's extractor on the first quick panel (voxel 0.5 mm),
   with ``--iss3d`` only (open3d's ISS3D takes ~30 s there).

@@ -6,7 +6,10 @@
 - ``scans``: a stepped plane and a minimal PLY writer, independent of the simulator's;
 - ``batch``: a known-answer batch (recipe, cell, scans) on the test plugins of
   ``batch_plugins/``;
-- ``report_synth``: a synthetic scan state and result for the QA report.
+- ``report_synth``: a synthetic scan state and result for the QA report;
+- ``curves``: seams as B-splines with known normals and a calibrated run context;
+- ``browser``: headless Debian chromium (playwright) for the report and index tests;
+- ``rotations``: the angle between two transforms' rotations.
 
 Neither ``gluekit`` nor ``gluekit_plugins`` imports it. The parsers need the ``[test]``
 extra (lark).

@@ -1,6 +1,6 @@
 """A known-answer batch: stepped-plane scans, a recipe and a text-post cell that use only
 the built-in filters and the test plugins in ``batch_plugins/`` (loaded through the
-recipe's ``plugin_paths``). Used by ``tests/batch`` and ``benchmarks/batch.py --synthetic``.
+recipe's ``plugin_paths``). Used by ``tests/core/batch`` and ``benchmarks/batch.py --synthetic``.
 """
 
 from __future__ import annotations

@@ -67,7 +67,7 @@ CELL_MM = 1.0
 RASTER_MARGIN_CELLS = 2
 # the fits' search grid has cells this many times as large and the same corner (its
 # own one-cell margin is the raster's RASTER_MARGIN_CELLS): it is made from the
-# raster's cell indices (tests/seams/test_stations.py checks the sizes agree)
+# raster's cell indices (tests/plugins/extractors/test_stations.py checks the sizes agree)
 SEARCH_FACTOR = round(SEARCH_CELL_MM / CELL_MM)
 # fragments shorter than this (or than ``min_length_mm``) are not chained
 MIN_FRAGMENT_MM = 10.0

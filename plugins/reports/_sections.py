@@ -17,7 +17,7 @@ Adding a section (the nominal layout below is one; bead inspection is next):
 3. Put it into ``SECTIONS`` where it belongs on the page, top to bottom: what the QA
    engineer signs first (verdict, view, seams, design layout), then checks and
    programs, then plots, the traceability appendix last.
-4. Test it on a hand-made result (``tests/reports/test_report_html.py``) and, when it
+4. Test it on a hand-made result (``tests/plugins/reports/test_report_html.py``) and, when it
    holds a scan, that its reason shows in the verdict.
 """
 

@@ -3,7 +3,7 @@
 Print: the header is static (not sticky), the navigation, the live viewer and the
 layer toggles are not printed, the view's PNG snapshot is; the plots and the
 appendix start on new pages and the appendix is set small, so a report of a
-typical panel prints on at most four A4 pages (``tests/reports``).
+typical panel prints on at most four A4 pages (``tests/plugins/reports``).
 """
 
 from __future__ import annotations
