@@ -115,11 +115,6 @@ def scan_suffixes(registry: Registry) -> set[str]:
     return {sfx for _, suffixes, _ in registry.loader_formats() for sfx in suffixes}
 
 
-def discover(folder: Path, registry: Registry, exclude: Path | None = None) -> list[Path]:
-    """Scans under ``folder``, sorted (``gluekit.batch.discovery``; skipped paths left out)."""
-    return walk(folder, scan_suffixes(registry), exclude).scans
-
-
 def sidecar_of(scan: Path) -> Path | None:
     """The scan's sidecar ``<stem>.gluekit.yaml`` next to it, if there is one."""
     stems = dict.fromkeys([scan_stem(scan), scan.stem])  # a bag folder: "x.bag2" or "x"
@@ -225,12 +220,6 @@ def batch_cells(folder: Path, cells: list[Path], batch_file: BatchFile | None = 
     if cells:
         return list(cells)
     return list((batch_file if batch_file is not None else read_batch_file(folder)).cells)
-
-
-def batch_cell(folder: Path, cell: Path | None, batch_file: BatchFile | None = None) -> Path | None:
-    """The first of the batch's cells (``batch_cells``), or None."""
-    got = batch_cells(folder, [cell] if cell is not None else [], batch_file)
-    return got[0] if got else None
 
 
 def _problem(path: Path, text: str) -> RecipeError:

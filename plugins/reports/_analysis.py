@@ -25,8 +25,6 @@ _VIRIDIS = np.array(
         [0.993, 0.906, 0.144],
     ]
 )
-# Green → yellow → red for deviation against its colour scale.
-_TRAFFIC = np.array([[0.10, 0.70, 0.20], [0.95, 0.80, 0.10], [0.85, 0.10, 0.10]])
 NO_DATA_RGB = np.array([0.55, 0.55, 0.55])
 
 
@@ -46,11 +44,6 @@ def height_rgb(heights_mm: FloatArray) -> FloatArray:
     """(N,) heights over skin (mm) → (N, 3) RGB in [0, 1], viridis from 0 to the p99.5."""
     top = float(np.percentile(heights_mm, 99.5)) if heights_mm.size else 1.0
     return colormap(heights_mm, 0.0, max(top, 1e-3), _VIRIDIS)
-
-
-def deviation_rgb(dev_mm: FloatArray, scale_mm: float) -> FloatArray:
-    """(N,) deviations (mm) → RGB: green at 0, yellow at scale/2, red at ``scale_mm``."""
-    return colormap(dev_mm, 0.0, scale_mm, _TRAFFIC)
 
 
 def downsample_index(n: int, max_points: int, seed: int = 0) -> NDArray[np.int64]:

@@ -8,7 +8,7 @@ typical panel prints on at most four A4 pages (``tests/plugins/reports``).
 
 from __future__ import annotations
 
-from ._analysis import _TRAFFIC, _VIRIDIS
+from ._analysis import _VIRIDIS
 from ._html import esc, num
 from ._scene import AIR_RGB, BEYOND_RGB, GAP_RGB, NOMINAL_RGB, TOL_STOPS, UNCOVERED_RGB
 from ._svg import SVG_CSS, nice_ticks
@@ -193,16 +193,3 @@ def view_legend(
     )
     items.append(f'<span class="item muted">{num(drawn, 0)} of {num(total, 0)} points drawn</span>')
     return '<div class="legend" id="view-legend">' + "".join(items) + "</div>"
-
-
-def legend_html(deviation_scale_mm: float, drawn: int, total: int) -> str:
-    """A short legend of the colours and markers (earlier callers; ``view_legend`` is the
-    QA report's)."""
-    return (
-        '<div class="legend">'
-        "cloud: height over skin 0 "
-        f'<span class="sw" style="width:120px;background:{_gradient(_VIRIDIS)}"></span> top'
-        f" ({num(drawn, 0)} of {num(total, 0)} points drawn) &nbsp; "
-        f'seam deviation 0 <span class="sw" style="width:120px;background:{_gradient(_TRAFFIC)}">'
-        f"</span> {num(deviation_scale_mm, 3)} mm (grey: no support points)</div>"
-    )
