@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from gluekit.grid import cell_keys
 from gluekit.types import Cloud, Curve, SeamPoints
 
 #: Bridged gaps closer than this are one unsupported stretch, mm.
@@ -53,8 +54,6 @@ STEP_MAX_HEIGHT_MM = 6.0
 END_REACH_MM = 60.0
 #: A break in the wall points longer than this ends the wall, mm (≈ 2 scan lines).
 END_BREAK_MM = 4.0
-#: Cell edge of the coarse grid that finds the points near the seam ends, mm.
-_END_CELL_MM = 2.0 * END_REACH_MM
 
 
 class SeamAcceptance(BaseModel):
@@ -129,40 +128,74 @@ def longest_unsupported_mm(gaps_mm: NDArray[np.float64]) -> float:
     return float(max(best, end - start))
 
 
-class EndProbe:
-    """The cloud's points near the seams' ends, found with one pass over the cloud."""
+def probe_radius_mm(
+    out: NDArray[np.float64], skin: NDArray[np.float64], wall: NDArray[np.float64], height: float
+) -> float:
+    """Radius (mm) about a seam end holding every point ``EndProbe.shortfall_mm`` may
+    count there: its tests bound the point's components along ``out``, ``skin`` and
+    ``wall`` (unit, not necessarily orthogonal), so its distance is at most their norm
+    over the least singular value of the three vectors; inf when they are degenerate."""
+    off = STEP_TOP_OVER_MM[1] if height < STEP_MAX_HEIGHT_MM else END_WALL_BAND_MM
+    up = max(END_HEIGHT_MM[1], abs(height) + STEP_TOP_BAND_MM)
+    sigma = float(np.linalg.svd(np.stack([out, skin, wall]), compute_uv=False)[-1])
+    bound = float(np.sqrt(END_REACH_MM**2 + off**2 + up**2))
+    return bound / sigma if sigma > 1e-9 else float("inf")
 
-    def __init__(self, cloud: Cloud | None, ends: NDArray[np.float64]) -> None:
-        self.points = np.zeros((0, 3))
+
+class EndProbe:
+    """The cloud's points near each seam end, found with one pass over the cloud.
+
+    ends : (E, 3) end points; radii_mm : (E,) radius about each end that matters
+    (``probe_radius_mm``). The cloud is binned once into cubes as large as the largest
+    radius and each end keeps the points of the 27 cubes about its own: a superset of
+    its ball, so ``shortfall_mm`` counts the same points as over the whole cloud.
+    """
+
+    def __init__(
+        self, cloud: Cloud | None, ends: NDArray[np.float64], radii_mm: NDArray[np.float64]
+    ) -> None:
+        self.near: list[NDArray[np.float64]] = [np.zeros((0, 3)) for _ in range(len(ends))]
         if cloud is None or len(cloud) == 0 or len(ends) == 0:
             return
         pts = np.asarray(cloud.points)
-        origin = np.minimum(pts.min(axis=0), ends.min(axis=0)) - _END_CELL_MM
-        cell = np.floor((pts - origin) / _END_CELL_MM).astype(np.int64)
-        wanted = np.floor((ends - origin) / _END_CELL_MM).astype(np.int64)
-        near = np.unique(
-            (
-                wanted[:, None, :] + np.array(np.meshgrid(*[[-1, 0, 1]] * 3)).reshape(3, -1).T
-            ).reshape(-1, 3),
-            axis=0,
-        )
-        dims = cell.max(axis=0) + 2
-        key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
-        keys = (near[:, 0] * dims[1] + near[:, 1]) * dims[2] + near[:, 2]
-        self.points = pts[np.isin(key, keys)]
+        edge = float(np.max(radii_mm))
+        if not np.isfinite(edge):  # degenerate end frames: every end sees the whole cloud
+            self.near = [pts] * len(ends)
+            return
+        origin = np.minimum(pts.min(axis=0), ends.min(axis=0)) - edge
+        top = np.maximum(pts.max(axis=0), ends.max(axis=0))
+        dims = np.floor((top - origin) / edge).astype(np.int64) + 2
+        key = cell_keys(pts, edge, origin, dims)
+        if key is None:  # unreachable for cubes of tens of mm: one more fallback
+            self.near = [pts] * len(ends)
+            return
+        at = np.floor((ends - origin) / edge).astype(np.int64)
+        cube = np.stack(np.meshgrid(*[[-1, 0, 1]] * 3, indexing="ij"), -1).reshape(-1, 3)
+        wanted = ((at[:, None, :] + cube) @ np.array([dims[1] * dims[2], dims[2], 1])).ravel()
+        index = np.flatnonzero(np.isin(key, wanted, kind="table"))
+        by_cell = index[np.argsort(key[index], kind="stable")]
+        sorted_key = key[by_cell]
+        for e, mine in enumerate(wanted.reshape(len(ends), -1)):
+            mine = np.unique(mine)
+            lo, hi = np.searchsorted(sorted_key, mine), np.searchsorted(sorted_key, mine, "right")
+            take = np.concatenate([by_cell[a:b] for a, b in zip(lo, hi, strict=True)])
+            self.near[e] = pts[np.sort(take)]
 
     def shortfall_mm(
         self,
+        e: int,
         end: NDArray[np.float64],
         out: NDArray[np.float64],
         skin: NDArray[np.float64],
         wall: NDArray[np.float64],
         wall_height_mm: float,
     ) -> float:
-        """How far the wall goes on past ``end`` along ``out`` (unit vectors, scan frame)."""
-        if len(self.points) == 0:
+        """How far the wall goes on past end ``e`` at ``end`` along ``out`` (unit vectors,
+        scan frame)."""
+        points = self.near[e]
+        if len(points) == 0:
             return 0.0
-        d = self.points - end
+        d = points - end
         along, height, off = d @ out, d @ skin, d @ wall
         top = min(END_HEIGHT_MM[1], max(END_HEIGHT_MM[0], 0.8 * wall_height_mm))
         face = (np.abs(off) <= END_WALL_BAND_MM) & (height >= END_HEIGHT_MM[0]) & (height <= top)
@@ -200,17 +233,21 @@ def judge_seams(
 ) -> list[SeamVerdict]:
     """Every seam's verdict against ``limits`` (curves and cloud in one frame, mm)."""
     support = {s.id: s for s in seams}
-    ends = {c.seam_id: _end_geometry(c) for c in curves}
-    probe = EndProbe(cloud, np.array([e[0] for g in ends.values() for e in g]).reshape(-1, 3))
-    verdicts = []
+    heights = {}
     for c in curves:
         height = float(getattr(support.get(c.seam_id), "wall_height_mm", float("nan")))
-        shortfall = max(
-            probe.shortfall_mm(p, t, n, w, height if np.isfinite(height) else 3.0)
-            for p, t, n, w in ends[c.seam_id]
-        )
-        verdicts.append(SeamVerdict(c.seam_id, _criteria(c, height, shortfall, limits)))
-    return verdicts
+        heights[c.seam_id] = (height, height if np.isfinite(height) else 3.0)
+    ends = [(c.seam_id, *e) for c in curves for e in _end_geometry(c)]
+    radii = [probe_radius_mm(t, n, w, heights[sid][1]) for sid, _, t, n, w in ends]
+    probe = EndProbe(cloud, np.array([e[1] for e in ends]).reshape(-1, 3), np.array(radii))
+    shortfall: dict[str, float] = {}
+    for i, (sid, p, t, n, w) in enumerate(ends):
+        here = probe.shortfall_mm(i, p, t, n, w, heights[sid][1])
+        shortfall[sid] = max(shortfall.get(sid, here), here)
+    return [
+        SeamVerdict(c.seam_id, _criteria(c, heights[c.seam_id][0], shortfall[c.seam_id], limits))
+        for c in curves
+    ]
 
 
 def _criteria(

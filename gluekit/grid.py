@@ -18,19 +18,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 
-def _cell_keys(
-    points: NDArray[np.float64], edge_mm: float, origin_mm: NDArray[np.float64]
+def cell_keys(
+    points: NDArray[np.float64],
+    edge_mm: float,
+    origin_mm: NDArray[np.float64],
+    dims: NDArray[np.int64] | None = None,
 ) -> NDArray[np.int64] | None:
-    """One int64 key per point for its cube, or None when the grid has ≥ 2**52 cells.
+    """One int64 key per point for its cube, or None when the grid has ≥ 2**52 cells:
+    ``(i * dims[1] + j) * dims[2] + k`` of its (i, j, k) cube.
 
-    The grid's size comes from the points' maxima (floor is monotone), so the key is
+    ``dims`` (cubes per axis) defaults to the points' maxima (floor is monotone), and the key is
     built column by column in one int64 array with one float64 buffer: no (N, 3)
     temporaries, whose fresh pages cost as much system time as the arithmetic (40 M
     points, here)."""
     n = len(points)
     if n == 0:
         return np.zeros(0, np.int64)
-    dims = np.floor((points.max(0) - origin_mm) / edge_mm).astype(np.int64) + 1
+    if dims is None:
+        dims = np.floor((points.max(0) - origin_mm) / edge_mm).astype(np.int64) + 1
     if float(dims[0]) * float(dims[1]) * float(dims[2]) >= 2.0**52:
         return None
     buf = np.empty(n)
@@ -64,7 +69,7 @@ def _sorted_cells(
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]] | None:
     """(order, first): a stable argsort of the points by cube and, in that order, True
     at the first point of each cube; None when the grid is too big for one key."""
-    key = _cell_keys(points, edge_mm, origin_mm)
+    key = cell_keys(points, edge_mm, origin_mm)
     if key is None:
         return None
     order = _stable_order(key)

@@ -39,7 +39,7 @@ from typing import Any
 from gluekit import release, staging
 from gluekit.atomic import write_text
 from gluekit.errors import GluekitError, StageError
-from gluekit.pipeline import back, front, scan_fingerprint
+from gluekit.pipeline import back, cpu_seconds, front, scan_fingerprint
 from gluekit.plugin import Message, RunContext, ScanState
 from gluekit.reasons import check_reasons
 from gluekit.recipe import Cell, Recipe, StageSpec
@@ -200,13 +200,14 @@ class _Run:
         plugin = self.registry.get(spec.kind, spec.plugin)
         self.ctx.stage = name
         self.logger.info("[%s] start %s", name, spec.plugin)
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), cpu_seconds()
         record: dict[str, Any] = {"stage": name, "plugin": spec.plugin, "status": "failed"}
         self.stages.append(record)
         try:
             out = call(plugin.run, spec.params)
         finally:
             record["seconds"] = round(time.perf_counter() - t0, 4)
+            cpu_s = cpu_seconds() - cpu0
         record["status"] = "ok"
         if points_in is not None:
             record["points_in"] = points_in
@@ -214,7 +215,8 @@ class _Run:
             record["points_out"] = len(out)
         elif isinstance(out, list):
             record["count_out"] = len(out)
-        self.logger.info("[%s] done in %.3f s", name, record["seconds"])
+        # the CPU time (all threads, user + sys) is for benchmarks/speed.py's stage table
+        self.logger.info("[%s] done in %.3f s (cpu %.3f s)", name, record["seconds"], cpu_s)
         return out
 
     def close(self) -> None:

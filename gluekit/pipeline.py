@@ -12,6 +12,7 @@ cell, state, context, and ``stage()`` that times and records each plugin call.
 from __future__ import annotations
 
 import hashlib
+import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -338,11 +339,12 @@ def _name_seams(run: Any, curves: list[Curve], compared: Compared | None) -> lis
 
 def _accept(run: Any) -> None:
     """Judge every fitted seam against the recipe's ``acceptance:`` (timed like a stage)."""
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), cpu_seconds()
     st = run.state
     st.acceptance = judge_seams(st.curves, st.seams, st.cloud, run.recipe.acceptance)
     seconds = round(time.perf_counter() - t0, 4)
     run.stages.append({"stage": "acceptance", "plugin": None, "status": "ok", "seconds": seconds})
+    run.logger.info("[acceptance] done in %.3f s (cpu %.3f s)", seconds, cpu_seconds() - cpu0)
     for verdict in st.acceptance:
         for why in verdict.reasons():
             run.ctx.messages.append(Message("warning", "acceptance", why))
@@ -365,6 +367,14 @@ def _solve(run: Any, paths: list[ToolPath], at: str = "") -> list[ToolPath]:
                 lambda _f, p, s=solve, q=paths: s(q, p, run.ctx),
             )
     return paths
+
+
+def cpu_seconds() -> float:
+    """CPU time (user + sys, s) of this process's threads and its waited-for children
+    (the extractor's forked fits): a stage's difference over its wall time is the cores
+    it used (benchmarks/speed.py)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def scan_fingerprint(scan: Path) -> str:

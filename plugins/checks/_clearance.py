@@ -16,6 +16,7 @@ truth (exact when the closest point is among the candidates, the usual case).
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,23 +58,56 @@ class Clearance:
         region_mm: FloatArray,
         robot_from_cloud: FloatArray | None = None,
     ) -> None:
-        pad = gun.reach_mm + gun.cap_mm
-        lo, hi = np.asarray(region_mm[0]) - pad, np.asarray(region_mm[1]) + pad
-        pts = np.asarray(points, dtype=float)
-        m = np.eye(4) if robot_from_cloud is None else np.asarray(robot_from_cloud, dtype=float)
-        rot, shift = m[:3, :3], m[:3, 3]
-        # thinned in the cloud frame (cheaper: only the kept points are mapped)
-        pts = _thin(_near_box(pts, rot, shift, lo, hi), gun.voxel_mm)
-        pts = pts @ rot.T + shift
-        inside = np.all((pts >= lo) & (pts <= hi), axis=1)
-        self.points = np.ascontiguousarray(pts[inside])
         self.gun = gun
-        # An unbalanced tree builds in less than half the time; queries are as fast here.
-        self.tree = (
-            cKDTree(self.points, balanced_tree=False, compact_nodes=False)
-            if len(self.points)
-            else None
+        self._points: FloatArray | None = None
+        self._tree: cKDTree | None = None
+        # Cropping, thinning and the tree are numpy sorts and scipy C++ that release the
+        # GIL: built on a second thread while the caller solves the first seam's IK
+        # (Python and Pinocchio); the first query waits for it.
+        self._build = threading.Thread(
+            target=self._prepare, args=(points, region_mm, robot_from_cloud), daemon=True
         )
+        self._failed: BaseException | None = None
+        self._build.start()
+
+    def _prepare(
+        self, points: FloatArray, region_mm: FloatArray, robot_from_cloud: FloatArray | None
+    ) -> None:
+        try:
+            gun = self.gun
+            pad = gun.reach_mm + gun.cap_mm
+            lo, hi = np.asarray(region_mm[0]) - pad, np.asarray(region_mm[1]) + pad
+            pts = np.asarray(points, dtype=float)
+            m = np.eye(4) if robot_from_cloud is None else np.asarray(robot_from_cloud, float)
+            rot, shift = m[:3, :3], m[:3, 3]
+            # thinned in the cloud frame (cheaper: only the kept points are mapped)
+            pts = _thin(_near_box(pts, rot, shift, lo, hi), gun.voxel_mm)
+            pts = pts @ rot.T + shift
+            inside = np.all((pts >= lo) & (pts <= hi), axis=1)
+            self._points = np.ascontiguousarray(pts[inside])
+            # An unbalanced tree builds in less than half the time; queries are as fast here.
+            if len(self._points):
+                self._tree = cKDTree(self._points, balanced_tree=False, compact_nodes=False)
+        except BaseException as err:  # re-raised by the first query, in the caller's thread
+            self._failed = err
+
+    @property
+    def points(self) -> FloatArray:
+        """(K, 3) the thinned cloud points near the region, robot frame, mm."""
+        self._ready()
+        assert self._points is not None
+        return self._points
+
+    @property
+    def tree(self) -> cKDTree | None:
+        """KD-tree of ``points``; None when there are none."""
+        self._ready()
+        return self._tree
+
+    def _ready(self) -> None:
+        self._build.join()
+        if self._failed is not None:
+            raise self._failed
 
     def __call__(self, poses: FloatArray, chunk: int = 2000) -> FloatArray:
         """(M,) clearance (mm, capped at ``cap_mm``) of (M, 4, 4) TCP poses."""

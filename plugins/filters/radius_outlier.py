@@ -7,12 +7,15 @@ shortcuts make it fast on dense scans: points sharing a cube of edge
 radius/√3 are all within the radius of each other, so a cube holding more
 than ``min_neighbors`` points keeps all of them without a search; only the
 rest are searched, with scipy's cKDTree k-nearest query bounded by the
-radius (all cores). open3d's ``remove_radius_outlier`` and ball counting took
+radius (all cores); the tree is built on a second thread while the cubes are
+counted (both release the GIL). open3d's ``remove_radius_outlier`` and ball counting took
 25–50 s on 5 M points here (benchmarks/load_filter.py). Every per-point
 property is kept through ``Cloud.select``.
 """
 
 from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from pydantic import Field
@@ -37,11 +40,14 @@ def _dense_cells(points: np.ndarray, edge_mm: float, k: int) -> np.ndarray:
 def run(cloud: Cloud, params: RadiusOutlierParams, ctx: RunContext) -> Cloud:
     """Return the cloud without isolated points."""
     k = params.min_neighbors + 1  # the point itself is its own nearest neighbour
-    keep = _dense_cells(cloud.points, params.radius_mm / np.sqrt(3.0), k)
-    rest = np.flatnonzero(~keep)
+    with ThreadPoolExecutor(1) as pool:  # the tree builds (C++, no GIL) beside the cubes
+        tree = pool.submit(cKDTree, cloud.points, balanced_tree=False, compact_nodes=False)
+        keep = _dense_cells(cloud.points, params.radius_mm / np.sqrt(3.0), k)
+        rest = np.flatnonzero(~keep)
+        if not rest.size:
+            tree.cancel()
     if rest.size:
-        tree = cKDTree(cloud.points, balanced_tree=False, compact_nodes=False)
-        dist, _ = tree.query(
+        dist, _ = tree.result().query(
             cloud.points[rest], k=[k], distance_upper_bound=params.radius_mm, workers=-1
         )
         keep[rest] = np.isfinite(dist[:, 0])

@@ -152,7 +152,9 @@ def _read_ascii(path: Path, header_len: int, elements: list, vi: int) -> dict[st
 
 def cloud_from_properties(props: dict[str, np.ndarray], frame: str = "scan") -> Cloud:
     """Build a Cloud from PLY vertex properties (finite points only)."""
-    pts = np.column_stack([props["x"], props["y"], props["z"]]).astype(np.float64)
+    pts = np.empty((len(props["x"]), 3))  # float64, filled column by column: one pass
+    for k, axis in enumerate("xyz"):
+        pts[:, k] = props[axis]
     normals = colors = intensity = None
     used = {"x", "y", "z"}
     if {"nx", "ny", "nz"} <= props.keys():
@@ -172,8 +174,9 @@ def cloud_from_properties(props: dict[str, np.ndarray], frame: str = "scan") -> 
 def run(path: Path, params: NoParams, ctx: RunContext) -> Cloud:
     """Load a PLY scan into a Cloud in the scan frame."""
     props = read_ply(Path(path))
-    pts = np.column_stack([props["x"], props["y"], props["z"]])
-    finite = np.isfinite(pts).all(axis=1)
+    finite = np.isfinite(props["x"])  # per column: no (N, 3) temporaries
+    finite &= np.isfinite(props["y"])
+    finite &= np.isfinite(props["z"])
     bad = int((~finite).sum())
     if bad:
         if bad == finite.size:
