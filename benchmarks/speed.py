@@ -1,18 +1,23 @@
 """Speed benchmark: a simulated 5-million-point panel with 6 seams through ``gluekit run``.
 
-Writes the scan as PLY (float32), runs the whole pipeline (load → report) in a fresh
-process with ``recipes/stringer-panel.yaml`` and the sample FANUC cell, and prints the
-wall time and peak memory (``/usr/bin/time -v``) with the per-stage times from
-``result.json``; then the extractor's own phases in-process; then, unless
+Writes the scan as PLY (float32; ``--scan PLY`` runs a given one instead), runs the
+whole pipeline (load → report) in a fresh process with ``recipes/stringer-panel.yaml``
+and the sample FANUC cell, and prints the stage table: per stage its wall and CPU time
+(user + sys of all its threads and forked children, from the run's log), the rest of
+the process (start-up, imports, hashing, writing), the whole process (``/usr/bin/time
+-v``), the cores used ((user + sys) / wall), the file-read floor and peak memory; with
+``--one-core`` the run again pinned to one core (``taskset``) and the speed-up of the
+free run over it; then the extractor's own phases in-process; then, unless
 ``--no-paper``, the seed paper's recipe (``recipes/paper.yaml``) on the same scan for
 the ratio (with ``--paper-timeout`` seconds; open3d's ISS3D is the slow part).
 
 ``--full-size``: the 2.4 m × 8 mixed-stringer preset (``gluekit simulate --preset
 fullsize-2400x8``, ~40 M points) and shorter cuts of it (same density, run-outs scaled)
 of ~5, 10 and 20 M points, streamed to PLY (``--cache DIR`` keeps them), each through
-``gluekit run`` in a fresh process: the stage table, cores used ((user + sys) / wall
-of the process), the file-read floor (the PLY's bytes read once into memory, warm
-cache) and peak memory, then peak memory per million points (the growth curve).
+``gluekit run`` in a fresh process: the stage table as above, one column per size, the
+file-read floor being the PLY's bytes read once into memory (warm cache), and peak
+memory per million points (the growth curve); ``--one-core`` adds the pinned runs.
+CPU times are what to compare on a shared machine: wall times count the other work.
 
 Measured 2026-12-16 (``--full-size --cache DIR``, commit b247db3 for the 40 M row,
 d9aa2e2 for the others; load average 9-13 on the 2 cores, the process got 13-21 % of
@@ -20,8 +25,8 @@ one core): peak memory 519 / 925 / 1730 / 3354 MB at 4.9 / 9.9 / 19.9 / 39.9 M p
 (linear, 84-106 MB per M points); CPU time (user + sys) of the 40 M run 137 s, so the
 60 s target needs both cores fully and less work; wall times on that load say little.
 
-Usage: ``python benchmarks/speed.py [--points 5e6] [--no-paper] [--paper-timeout 1800]
-[--full-size [--sizes 5,10,20,40] [--cache DIR]]``.
+Usage: ``python benchmarks/speed.py [--points 5e6 | --scan PLY] [--no-paper]
+[--paper-timeout 1800] [--one-core] [--full-size [--sizes 5,10,20,40] [--cache DIR]]``.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import re
 import subprocess
 import sys
@@ -109,9 +115,30 @@ def read_floor_s(path: Path) -> float:
     return time.perf_counter() - t0
 
 
-def timed_run(scan: Path, recipe: Path, out: Path, timeout: float) -> dict:
-    """``gluekit run`` under /usr/bin/time -v: wall s, peak MB, result.json timings."""
+#: A stage's line in a run's log.txt: name, wall s, CPU s (user + sys, its threads and
+#: forked children; gluekit.orchestrator._Run.stage).
+STAGE_LINE = re.compile(r"INFO \[(.+)\] done in ([\d.]+) s \(cpu ([\d.]+) s\)")
+
+
+def stage_times(log: Path) -> dict[str, tuple[float, float]]:
+    """Stage → (wall s, CPU s) from a run's log.txt, in run order."""
+    out: dict[str, tuple[float, float]] = {}
+    for m in STAGE_LINE.finditer(log.read_text(encoding="utf-8")):
+        out[m.group(1)] = (float(m.group(2)), float(m.group(3)))
+    return out
+
+
+def load_average() -> str:
+    """The machine's 1/5/15-minute load average (2 cores shared by other work)."""
+    return "load average " + ", ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
+def timed_run(scan: Path, recipe: Path, out: Path, timeout: float, one_core: bool = False) -> dict:
+    """``gluekit run`` under /usr/bin/time -v: wall s, CPU s, peak MB, stage times
+    (wall, CPU) from its log, result.json's status."""
+    pin = ["taskset", "-c", str(min(os.sched_getaffinity(0)))] if one_core else []
     cmd = [
+        *pin,
         "/usr/bin/time",
         "-v",
         str(REPO / ".venv" / "bin" / "gluekit"),
@@ -131,9 +158,11 @@ def timed_run(scan: Path, recipe: Path, out: Path, timeout: float) -> dict:
         nan = float("nan")
         return {
             "wall_s": float("inf"),
+            "cpu_s": nan,
             "cores": nan,
             "peak_mb": nan,
             "timings": {},
+            "stages": {},
             "status": "timeout",
             "seams": 0,
             "points": 0,
@@ -142,11 +171,14 @@ def timed_run(scan: Path, recipe: Path, out: Path, timeout: float) -> dict:
     rss = re.search(r"Maximum resident set size \(kbytes\): (\d+)", proc.stderr)
     cpu = [float(m) for m in re.findall(r"(?:User|System) time \(seconds\): ([\d.]+)", proc.stderr)]
     result = json.loads(next(out.glob("*/result.json")).read_text())
+    cpu_s = sum(cpu) if len(cpu) == 2 else float("nan")
     return {
         "wall_s": wall,
-        "cores": sum(cpu) / wall if len(cpu) == 2 else float("nan"),
+        "cpu_s": cpu_s,
+        "cores": cpu_s / wall,
         "peak_mb": int(rss.group(1)) / 1024 if rss else float("nan"),
         "timings": result.get("timings_s", {}),
+        "stages": stage_times(next(out.glob("*/log.txt"))),
         "status": result.get("status"),
         "seams": len(result.get("seams", [])),
         "points": result.get("scan", {}).get("points", 0),
@@ -211,36 +243,75 @@ def recipe_filtered(scan: Path, recipe: Path) -> tuple[np.ndarray, dict]:
     return np.asarray(cloud.points), extract
 
 
-def full_size(sizes_m: list[float], cache: Path, out: Path) -> None:
-    """Simulate (or reuse) and run each size; print the stage table and the growth curve."""
+def full_size(sizes_m: list[float], cache: Path, out: Path, one_core: bool) -> None:
+    """Simulate (or reuse) and run each size; print the stage table and the growth curve
+    (and with ``one_core`` the same runs pinned to one core, and the speed-up)."""
     rows: list[tuple[float, Path, float, dict]] = []
+    recipe = REPO / "recipes" / "stringer-panel.yaml"
     for m in sizes_m:
         scan, sim_s = streamed_scan(fullsize_spec(m), cache)
         how = f"simulated in {sim_s:.0f} s" if sim_s else "reused"
         print(f"{m:g} M: {scan} ({scan.stat().st_size / 1e6:.0f} MB, {how})", flush=True)
-        run = timed_run(scan, REPO / "recipes" / "stringer-panel.yaml", out / f"{m:g}M", 3600)
+        run = timed_run(scan, recipe, out / f"{m:g}M", 3600)
         rows.append((m, scan, read_floor_s(scan), run))
-    stages = list(dict.fromkeys(k for *_, r in rows for k in r["timings"]))
-    print(f"\n{'stage (s)':34s}" + "".join(f"{r['points']:>12,}" for *_, r in rows))
-    for stage in stages:
-        print(
-            f"{stage:34s}"
-            + "".join(f"{r['timings'].get(stage, float('nan')):12.2f}" for *_, r in rows)
+    print(f"\n{load_average()} (2 cores; other work on the machine counts in the wall times)")
+    print_stage_table([r for *_, r in rows], [fl for _, _, fl, _ in rows])
+    if one_core:
+        print_speedup(
+            [r for *_, r in rows],
+            [timed_run(scan, recipe, out / f"{m:g}M-1", 3600, True) for m, scan, *_ in rows],
         )
+    print("targets: 40 M points <= 60 s and <= 8 GB; memory linear in points")
+
+
+def print_speedup(both: list[dict], one: list[dict]) -> None:
+    """The runs pinned to one core beside the free ones: wall s, and the speed-up."""
+    width = 20
+    print(f"\n{load_average()}")
+    print(
+        f"{'one core: wall s / CPU s':34s}"
+        + "".join(f"{r['wall_s']:9.2f} / {r['cpu_s']:6.2f}".rjust(width) for r in one)
+    )
+    print(
+        f"{'speed-up (one core / free wall)':34s}"
+        + "".join(f"{a['wall_s'] / b['wall_s']:{width}.2f}" for a, b in zip(one, both, strict=True))
+    )
+
+
+def print_stage_table(runs: list[dict], floors: list[float]) -> None:
+    """Per stage and run: wall s / CPU s; then the whole process, the rest (start-up,
+    imports, hashing, result writing), cores used, the file-read floor, peak memory."""
+    width = 20
+    stages = list(dict.fromkeys(k for r in runs for k in r["stages"]))
+    print(f"{'wall s / CPU s':34s}" + "".join(f"{r['points']:>{width},}" for r in runs))
+
+    def pair(wall: float, cpu: float) -> str:
+        return f"{wall:9.2f} / {cpu:6.2f}".rjust(width)
+
+    for stage in stages:
+        cells = [r["stages"].get(stage, (float("nan"),) * 2) for r in runs]
+        print(f"{stage:34s}" + "".join(pair(*c) for c in cells))
+    rest = [
+        (
+            r["wall_s"] - sum(w for w, _ in r["stages"].values()),
+            r["cpu_s"] - sum(c for _, c in r["stages"].values()),
+        )
+        for r in runs
+    ]
+    print(f"{'rest (start-up, imports, writing)':34s}" + "".join(pair(*c) for c in rest))
+    print(f"{'whole process':34s}" + "".join(pair(r["wall_s"], r["cpu_s"]) for r in runs))
     table = [
-        ("file-read floor (s)", lambda fl, r: f"{fl:12.2f}"),
-        ("process wall time (s)", lambda fl, r: f"{r['wall_s']:12.2f}"),
-        ("cores used ((user+sys)/wall)", lambda fl, r: f"{r['cores']:12.2f}"),
-        ("peak memory (MB)", lambda fl, r: f"{r['peak_mb']:12.0f}"),
+        ("cores used ((user+sys)/wall)", lambda fl, r: f"{r['cores']:{width}.2f}"),
+        ("file-read floor (s)", lambda fl, r: f"{fl:{width}.2f}"),
+        ("peak memory (MB)", lambda fl, r: f"{r['peak_mb']:{width}.0f}"),
         (
             "peak memory per M points (MB)",
-            lambda fl, r: f"{r['peak_mb'] / max(r['points'], 1) * 1e6:12.1f}",
+            lambda fl, r: f"{r['peak_mb'] / max(r['points'], 1) * 1e6:{width}.1f}",
         ),
-        ("status / seams", lambda fl, r: f"{r['status']:>8s} {r['seams']:3d}"),
+        ("status / seams", lambda fl, r: f"{r['status']} {r['seams']}".rjust(width)),
     ]
     for label, cell in table:
-        print(f"{label:34s}" + "".join(cell(fl, r) for _, _, fl, r in rows))
-    print("targets: 40 M points <= 60 s and <= 8 GB; memory linear in points")
+        print(f"{label:34s}" + "".join(cell(fl, r) for fl, r in zip(floors, runs, strict=True)))
 
 
 def main() -> None:
@@ -251,29 +322,34 @@ def main() -> None:
     ap.add_argument("--full-size", action="store_true", help="the 5-40 M point curve")
     ap.add_argument("--sizes", default="5,10,20,40", help="full size: million points")
     ap.add_argument("--cache", type=Path, default=None, help="full size: keep the scans here")
+    ap.add_argument("--scan", type=Path, default=None, help="a PLY to run instead of simulating")
+    ap.add_argument(
+        "--one-core", action="store_true", help="also run pinned to one core: the speed-up"
+    )
     args = ap.parse_args()
     if args.full_size:
         with tempfile.TemporaryDirectory() as tmp:
             sizes = [float(v) for v in args.sizes.split(",")]
-            full_size(sizes, args.cache or Path(tmp) / "scans", Path(tmp) / "runs")
+            full_size(sizes, args.cache or Path(tmp) / "scans", Path(tmp) / "runs", args.one_core)
         return
     with tempfile.TemporaryDirectory() as tmp:
         tmp_dir = Path(tmp)
         t0 = time.perf_counter()
-        scan, n = make_scan(args.points, tmp_dir)
-        print(f"simulated {n:,} points in {time.perf_counter() - t0:.1f} s: {scan.name}")
-        ours = timed_run(scan, REPO / "recipes" / "stringer-panel.yaml", tmp_dir / "ours", 1800)
+        if args.scan is None:
+            scan, n = make_scan(args.points, tmp_dir)
+            print(f"simulated {n:,} points in {time.perf_counter() - t0:.1f} s: {scan.name}")
+        else:
+            scan = args.scan
+        recipe = REPO / "recipes" / "stringer-panel.yaml"
+        ours = timed_run(scan, recipe, tmp_dir / "ours", 1800)
         print(
             f"\ngluekit run, recipes/stringer-panel.yaml: status {ours['status']}, "
             f"{ours.get('seams')} seams"
         )
-        print(f"{'stage':40s} {'seconds':>9s}")
-        for stage, sec in ours["timings"].items():
-            print(f"{stage:40s} {sec:9.2f}")
-        print(f"{'process wall time (incl. start-up)':40s} {ours['wall_s']:9.2f}")
-        print(f"{'cores used ((user+sys)/wall)':40s} {ours['cores']:9.2f}")
-        print(f"{'file-read floor (warm cache)':40s} {read_floor_s(scan):9.2f}")
-        print(f"{'peak memory (MB)':40s} {ours['peak_mb']:9.0f}")
+        print(load_average())
+        print_stage_table([ours], [read_floor_s(scan)])
+        if args.one_core:
+            print_speedup([ours], [timed_run(scan, recipe, tmp_dir / "one", 1800, True)])
         points, extract = recipe_filtered(scan, REPO / "recipes" / "stringer-panel.yaml")
         print(f"\ncorner extractor phases on the recipe's filtered cloud ({len(points):,} points)")
         for name, sec in extractor_phases(points, extract):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gluekit.grid import _cell_keys, voxel_firsts, voxel_groups
+from gluekit.grid import cell_keys, voxel_firsts, voxel_groups
 
 
 def reference(points: np.ndarray, edge_mm: float, origin_mm: np.ndarray):
@@ -46,9 +46,9 @@ def test_voxel_groups_equal_the_unique_grouping_and_leave_the_input_alone(seed: 
         assert np.array_equal(pts, before)
 
 
-def test_cell_keys_fall_back_when_the_grid_is_too_big() -> None:
+def testcell_keys_fall_back_when_the_grid_is_too_big() -> None:
     pts = np.array([[0.0, 0.0, 0.0], [2e6, 2e6, 2e6]])
-    assert _cell_keys(pts, 1e-3, np.zeros(3)) is None
+    assert cell_keys(pts, 1e-3, np.zeros(3)) is None
     inverse, counts = voxel_groups(pts, 1e-3, np.zeros(3))
     assert inverse.tolist() == [0, 1] and counts.tolist() == [1, 1]
-    assert len(_cell_keys(np.zeros((0, 3)), 1.0, np.zeros(3))) == 0
+    assert len(cell_keys(np.zeros((0, 3)), 1.0, np.zeros(3))) == 0
