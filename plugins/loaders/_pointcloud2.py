@@ -94,7 +94,7 @@ def decode_pointcloud2(msg: Any) -> Decoded:
     missing = [n for n in "xyz" if n not in names]
     if missing:
         raise PointCloud2Error(f"no {missing} field(s); fields are {list(names)}")
-    xyz = np.stack([rec[n].astype(float) for n in "xyz"], axis=1)
+    xyz = np.stack([rec[n] for n in "xyz"], axis=1, dtype=float, casting="unsafe")  # one copy
     keep = np.all(np.isfinite(xyz), axis=1)
     out = Decoded(xyz=xyz[keep])
     for name in names:

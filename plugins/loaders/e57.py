@@ -39,7 +39,9 @@ class E57Params(Params):
 
 def _xyz(data: dict[str, NDArray[Any]]) -> FloatArray:
     if all(f"cartesian{a}" in data for a in "XYZ"):
-        xyz = np.stack([data[f"cartesian{a}"] for a in "XYZ"], axis=1).astype(float)
+        xyz = np.stack(  # cast while stacking: one copy of the points, not two
+            [data[f"cartesian{a}"] for a in "XYZ"], axis=1, dtype=float, casting="unsafe"
+        )
         bad = data.get("cartesianInvalidState")
     elif all(k in data for k in ("sphericalRange", "sphericalAzimuth", "sphericalElevation")):
         r = data["sphericalRange"].astype(float)
@@ -126,7 +128,9 @@ def run(path: Path, params: E57Params, ctx: RunContext) -> Cloud:
     if printed:
         ctx.warn(f"{path}: libE57 printed {len(printed)} line(s): {printed[0][:120]}")
     scale = 1000.0 if params.units == "m" else 1.0
-    points = np.concatenate([p for p, _ in parts]) * scale
+    points = np.concatenate([p for p, _ in parts])
+    if scale != 1.0:
+        points *= scale  # in place: no second copy of the cloud
     inten = None
     if all(i is not None for _, i in parts):
         inten = np.concatenate([i for _, i in parts])
