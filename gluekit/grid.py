@@ -14,8 +14,13 @@ written (the old contiguous-copy version wrote into Fortran-ordered inputs).
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 from numpy.typing import NDArray
+
+#: Fewer points than this get their cube keys on one thread (a thread costs more).
+_THREAD_ROWS = 1 << 20
 
 
 def cell_keys(
@@ -30,7 +35,7 @@ def cell_keys(
     ``dims`` (cubes per axis) defaults to the points' maxima (floor is monotone), and the key is
     built column by column in one int64 array with one float64 buffer: no (N, 3)
     temporaries, whose fresh pages cost as much system time as the arithmetic (40 M
-    points, here)."""
+    points, here); large clouds in two halves on two threads."""
     n = len(points)
     if n == 0:
         return np.zeros(0, np.int64)
@@ -38,14 +43,25 @@ def cell_keys(
         dims = np.floor((points.max(0) - origin_mm) / edge_mm).astype(np.int64) + 1
     if float(dims[0]) * float(dims[1]) * float(dims[2]) >= 2.0**52:
         return None
-    buf = np.empty(n)
     key = np.zeros(n, np.int64)
-    for k in range(3):
-        np.subtract(points[:, k], origin_mm[k], out=buf)
-        buf /= edge_mm
-        np.floor(buf, out=buf)
-        key *= dims[k]
-        np.add(key, buf, out=key, casting="unsafe")  # exact: every value < 2**52
+
+    def rows(lo: int, hi: int) -> None:
+        buf = np.empty(hi - lo)
+        for k in range(3):
+            np.subtract(points[lo:hi, k], origin_mm[k], out=buf)
+            buf /= edge_mm
+            np.floor(buf, out=buf)
+            key[lo:hi] *= dims[k]
+            np.add(key[lo:hi], buf, out=key[lo:hi], casting="unsafe")  # exact: all < 2**52
+
+    if n < _THREAD_ROWS:
+        rows(0, n)
+        return key
+    # ufuncs release the GIL: the second half of the rows on a second thread (same values)
+    with ThreadPoolExecutor(1) as pool:
+        half = pool.submit(rows, n // 2, n)
+        rows(0, n // 2)
+        half.result()
     return key
 
 

@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gluekit.acceptance import SeamAcceptance, judge_seams, longest_unsupported_mm
+from gluekit.acceptance import (
+    EndProbe,
+    SeamAcceptance,
+    judge_seams,
+    longest_unsupported_mm,
+    probe_radius_mm,
+)
 from gluekit.types import Cloud, Curve, FitStats, SeamPoints
 
 
@@ -80,3 +86,35 @@ def test_holes_merge_and_each_criterion_fails_with_its_reason() -> None:
         min_coverage=0.3, max_unsupported_mm=40, max_fit_residual_mm=0.5, min_wall_height_mm=0.2
     )
     assert judge_seams([curve], [_support(0.5)], None, loose)[0].passed
+
+
+def test_end_probe_counts_the_same_wall_as_the_whole_cloud() -> None:
+    """The probe keeps per end only the cubes about it (``probe_radius_mm``); on walls
+    leaving random ends along random, slightly skewed frames, among clutter, every
+    shortfall equals the one measured over the whole cloud (infinite radii)."""
+    rng = np.random.default_rng(3)
+    ends, frames, heights, parts = [], [], [], [rng.uniform(-400, 400, (20000, 3))]
+    for _ in range(12):
+        end = rng.uniform(-300, 300, 3)
+        out, skin, wall = np.linalg.qr(rng.normal(size=(3, 3)))[0].T
+        skin = skin + 0.05 * rng.normal(size=3)  # the end frame need not be orthogonal
+        skin /= np.linalg.norm(skin)
+        height = float(rng.choice([2.0, 4.0, 12.0]))
+        run = rng.uniform(0.0, 70.0)  # the wall goes on this far past the end
+        s = rng.uniform(0.0, run, 4000)
+        h = rng.uniform(0.0, height, 4000)
+        face = end + s[:, None] * out + h[:, None] * skin + rng.normal(0, 0.3, (4000, 1)) * wall
+        ends.append(end)
+        frames.append((out, skin, wall))
+        heights.append(height)
+        parts.append(face)
+    cloud = Cloud(np.concatenate(parts))
+    ends_a = np.array(ends)
+    radii = np.array([probe_radius_mm(*f, h) for f, h in zip(frames, heights, strict=True)])
+    near = EndProbe(cloud, ends_a, radii)
+    whole = EndProbe(cloud, ends_a, np.full(len(ends), np.inf))
+    got = [near.shortfall_mm(i, ends[i], *frames[i], heights[i]) for i in range(len(ends))]
+    want = [whole.shortfall_mm(i, ends[i], *frames[i], heights[i]) for i in range(len(ends))]
+    assert got == want
+    assert sum(v > 10.0 for v in want) >= 6  # most ends do see a wall going on
+    assert all(len(near.near[i]) < len(cloud) / 4 for i in range(len(ends)))

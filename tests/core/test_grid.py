@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gluekit.grid import cell_keys, voxel_firsts, voxel_groups
+from gluekit.grid import _THREAD_ROWS, cell_keys, voxel_firsts, voxel_groups
 
 
 def reference(points: np.ndarray, edge_mm: float, origin_mm: np.ndarray):
@@ -46,9 +46,27 @@ def test_voxel_groups_equal_the_unique_grouping_and_leave_the_input_alone(seed: 
         assert np.array_equal(pts, before)
 
 
-def testcell_keys_fall_back_when_the_grid_is_too_big() -> None:
+def test_cell_keys_fall_back_when_the_grid_is_too_big() -> None:
     pts = np.array([[0.0, 0.0, 0.0], [2e6, 2e6, 2e6]])
     assert cell_keys(pts, 1e-3, np.zeros(3)) is None
     inverse, counts = voxel_groups(pts, 1e-3, np.zeros(3))
     assert inverse.tolist() == [0, 1] and counts.tolist() == [1, 1]
     assert len(cell_keys(np.zeros((0, 3)), 1.0, np.zeros(3))) == 0
+
+
+def test_cell_keys_of_a_large_cloud_on_two_threads_equal_the_plain_keys() -> None:
+    """Above ``_THREAD_ROWS`` the keys are built in two halves on two threads; with a
+    given ``dims`` (larger than the points need) they are that grid's row-major index."""
+    rng = np.random.default_rng(7)
+    n = _THREAD_ROWS + 12345
+    edge = 0.5
+    pts = rng.uniform(-300.0, 900.0, (n, 3))
+    pts[::3] = np.round(pts[::3] / edge) * edge  # on cube faces
+    origin = pts.min(0) - 0.25
+    idx = np.floor((pts - origin) / edge).astype(np.int64)
+    dims = idx.max(0) + np.array([1, 3, 2])
+    want = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
+    assert np.array_equal(cell_keys(pts, edge, origin, dims), want)
+    inverse, counts = voxel_groups(pts, edge, origin)
+    ref_inverse, ref_counts, _ = reference(pts, edge, origin)
+    assert np.array_equal(inverse, ref_inverse) and np.array_equal(counts, ref_counts)
