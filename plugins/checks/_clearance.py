@@ -186,6 +186,8 @@ def _near_box(
     )
     local = (corners - shift) @ rot  # cloud_from_robot applied to the corners
     c_lo, c_hi = local.min(axis=0), local.max(axis=0)
+    if len(pts) == 0 or (np.all(pts.min(axis=0) >= c_lo) and np.all(pts.max(axis=0) <= c_hi)):
+        return pts  # the whole cloud is inside (the usual case): no mask, no copy
     keep = np.ones(len(pts), dtype=bool)
     for j in range(3):
         keep &= (pts[:, j] >= c_lo[j]) & (pts[:, j] <= c_hi[j])
