@@ -25,6 +25,16 @@ one core): peak memory 519 / 925 / 1730 / 3354 MB at 4.9 / 9.9 / 19.9 / 39.9 M p
 (linear, 84-106 MB per M points); CPU time (user + sys) of the 40 M run 137 s, so the
 60 s target needs both cores fully and less work; wall times on that load say little.
 
+Measured 2026-12-25 (``--full-size --sizes 5,40 --cache DIR``, commit cd3312c, load
+average 11-18 on the 2 cores: the process got about 20 % of one core, so the wall times
+and the cores used say nothing about an idle machine): CPU s (user + sys) per stage at
+4.9 / 39.9 M points: load 0.27 / 3.0, voxel 0.93 / 11.3, outliers 1.54 / 14.7, extract
+3.99 / 30.0, fit 0.38 / 1.6, acceptance 0.75 / 2.9, solve 0.72 / 5.1, post 0.16 / 1.2,
+reach check 2.08 / 17.6, report 0.50 / 0.8, the rest (imports, hashing, writing)
+2.7 / 8.3; whole process 14.1 / 96.7 CPU s, peak memory 461 / 2895 MB (94 / 73 MB per
+M points); all 16 seams found, held (the fixed FANUC cell cannot reach a 2.4 m panel).
+The 60 s target needs the 97 CPU s halved again even with both cores fully used.
+
 Usage: ``python benchmarks/speed.py [--points 5e6 | --scan PLY] [--no-paper]
 [--paper-timeout 1800] [--one-core] [--full-size [--sizes 5,10,20,40] [--cache DIR]]``.
 """
@@ -266,11 +276,11 @@ def full_size(sizes_m: list[float], cache: Path, out: Path, one_core: bool) -> N
 
 def print_speedup(both: list[dict], one: list[dict]) -> None:
     """The runs pinned to one core beside the free ones: wall s, and the speed-up."""
-    width = 20
+    width = 24
     print(f"\n{load_average()}")
     print(
-        f"{'one core: wall s / CPU s':34s}"
-        + "".join(f"{r['wall_s']:9.2f} / {r['cpu_s']:6.2f}".rjust(width) for r in one)
+        f"{'one core (taskset): wall s, CPU s':34s}"
+        + "".join(f"{r['wall_s']:9.2f} {r['cpu_s']:7.2f}      ".rjust(width) for r in one)
     )
     print(
         f"{'speed-up (one core / free wall)':34s}"
@@ -281,12 +291,14 @@ def print_speedup(both: list[dict], one: list[dict]) -> None:
 def print_stage_table(runs: list[dict], floors: list[float]) -> None:
     """Per stage and run: wall s / CPU s; then the whole process, the rest (start-up,
     imports, hashing, result writing), cores used, the file-read floor, peak memory."""
-    width = 20
+    width = 24
     stages = list(dict.fromkeys(k for r in runs for k in r["stages"]))
-    print(f"{'wall s / CPU s':34s}" + "".join(f"{r['points']:>{width},}" for r in runs))
+    print(f"{'points':34s}" + "".join(f"{r['points']:>{width},}" for r in runs))
+    print(f"{'stage':34s}" + f"{'wall s  CPU s  cores':>{width}s}" * len(runs))
 
     def pair(wall: float, cpu: float) -> str:
-        return f"{wall:9.2f} / {cpu:6.2f}".rjust(width)
+        cores = cpu / wall if wall > 0 else float("nan")
+        return f"{wall:9.2f} {cpu:7.2f} {cores:5.2f}".rjust(width)
 
     for stage in stages:
         cells = [r["stages"].get(stage, (float("nan"),) * 2) for r in runs]
