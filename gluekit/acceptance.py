@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from gluekit.grid import cell_keys
+from gluekit.grid import cell_keys, column_max, column_min
 from gluekit.types import Cloud, Curve, SeamPoints
 
 #: Bridged gaps closer than this are one unsupported stretch, mm.
@@ -162,8 +162,8 @@ class EndProbe:
         if not np.isfinite(edge):  # degenerate end frames: every end sees the whole cloud
             self.near = [pts] * len(ends)
             return
-        origin = np.minimum(pts.min(axis=0), ends.min(axis=0)) - edge
-        top = np.maximum(pts.max(axis=0), ends.max(axis=0))
+        origin = np.minimum(column_min(pts), ends.min(axis=0)) - edge
+        top = np.maximum(column_max(pts), ends.max(axis=0))
         dims = np.floor((top - origin) / edge).astype(np.int64) + 2
         key = cell_keys(pts, edge, origin, dims)
         if key is None:  # unreachable for cubes of tens of mm: one more fallback

@@ -7,7 +7,7 @@ from gluekit import htmlkit
 from gluekit.atomic import open_atomic, write_bytes, write_text
 from gluekit.calibration import calibration_transform
 from gluekit.errors import InputError, PluginError, RecipeError, StageError
-from gluekit.grid import group_means, voxel_firsts, voxel_groups
+from gluekit.grid import column_max, column_min, group_means, voxel_firsts, voxel_groups
 from gluekit.parts import bead_indices, cut_part, part_span
 from gluekit.plugin import KINDS, Message, NoParams, Params, Plugin, RunContext, ScanState
 from gluekit.rotations import (
@@ -100,6 +100,8 @@ __all__ = [
     "bead_indices",
     "calibration_transform",
     "check_rigid",
+    "column_max",
+    "column_min",
     "cut_part",
     "fanuc_wpr_deg_from_rotation",
     "frozen_array",

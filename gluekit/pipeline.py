@@ -22,6 +22,7 @@ import numpy as np
 
 from gluekit.acceptance import judge_seams
 from gluekit.errors import InputError, StageError
+from gluekit.grid import column_max, column_min
 from gluekit.naming import datum_names, rename_curves, rename_seams
 from gluekit.nominal_stage import Compared, held_messages, name_compared, run_nominal
 from gluekit.parts import (
@@ -60,7 +61,8 @@ def _loader_for(path: Path, registry: Registry) -> str:
 
 
 def _check_extent(cloud: Cloud, recipe: Recipe) -> None:
-    extent = float(np.linalg.norm(np.ptp(cloud.points, axis=0))) if len(cloud) else 0.0
+    pts = cloud.points
+    extent = float(np.linalg.norm(column_max(pts) - column_min(pts))) if len(cloud) else 0.0
     if recipe.units == "mm" and extent < METRE_SUSPECT_EXTENT_MM:
         raise InputError(
             f"the scan spans only {extent:.3g} mm but the recipe says units: mm; "

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from gluekit.api import FloatArray, voxel_firsts
+from gluekit.api import FloatArray, column_max, column_min, voxel_firsts
 
 
 @dataclass(frozen=True)
@@ -172,7 +172,7 @@ def _thin(pts: FloatArray, voxel_mm: float) -> FloatArray:
     input order."""
     if len(pts) == 0 or voxel_mm <= 0:
         return pts.reshape(-1, 3)
-    return pts[np.sort(voxel_firsts(pts, voxel_mm, pts.min(axis=0)))]
+    return pts[np.sort(voxel_firsts(pts, voxel_mm, column_min(pts)))]
 
 
 def _near_box(
@@ -186,7 +186,7 @@ def _near_box(
     )
     local = (corners - shift) @ rot  # cloud_from_robot applied to the corners
     c_lo, c_hi = local.min(axis=0), local.max(axis=0)
-    if len(pts) == 0 or (np.all(pts.min(axis=0) >= c_lo) and np.all(pts.max(axis=0) <= c_hi)):
+    if len(pts) == 0 or (np.all(column_min(pts) >= c_lo) and np.all(column_max(pts) <= c_hi)):
         return pts  # the whole cloud is inside (the usual case): no mask, no copy
     keep = np.ones(len(pts), dtype=bool)
     for j in range(3):

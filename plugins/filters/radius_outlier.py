@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import Field
 from scipy.spatial import cKDTree
 
-from gluekit.api import Cloud, Params, Plugin, RunContext, StageError, voxel_groups
+from gluekit.api import Cloud, Params, Plugin, RunContext, StageError, column_min, voxel_groups
 
 
 class RadiusOutlierParams(Params):
@@ -33,7 +33,7 @@ class RadiusOutlierParams(Params):
 
 def _dense_cells(points: np.ndarray, edge_mm: float, k: int) -> np.ndarray:
     """Mask of points whose cube of edge ``edge_mm`` holds at least ``k`` points."""
-    inverse, counts = voxel_groups(points, edge_mm, points.min(axis=0))
+    inverse, counts = voxel_groups(points, edge_mm, column_min(points))
     return counts[inverse] >= k
 
 

@@ -15,7 +15,15 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from gluekit.api import Cloud, Params, Plugin, RunContext, group_means, voxel_groups
+from gluekit.api import (
+    Cloud,
+    Params,
+    Plugin,
+    RunContext,
+    column_min,
+    group_means,
+    voxel_groups,
+)
 
 
 class VoxelGridParams(Params):
@@ -24,7 +32,7 @@ class VoxelGridParams(Params):
 
 def run(cloud: Cloud, params: VoxelGridParams, ctx: RunContext) -> Cloud:
     """Return one centroid per occupied voxel."""
-    origin = cloud.points.min(axis=0) - 0.5 * params.size_mm
+    origin = column_min(cloud.points) - 0.5 * params.size_mm
     inverse, counts = voxel_groups(cloud.points, params.size_mm, origin)
     normals = colors = None
     if cloud.normals is not None:
