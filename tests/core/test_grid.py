@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gluekit.grid import _THREAD_ROWS, cell_keys, voxel_firsts, voxel_groups
+from gluekit.grid import (
+    _THREAD_ROWS,
+    cell_keys,
+    column_max,
+    column_min,
+    voxel_firsts,
+    voxel_groups,
+)
 
 
 def reference(points: np.ndarray, edge_mm: float, origin_mm: np.ndarray):
@@ -70,3 +77,12 @@ def test_cell_keys_of_a_large_cloud_on_two_threads_equal_the_plain_keys() -> Non
     inverse, counts = voxel_groups(pts, edge, origin)
     ref_inverse, ref_counts, _ = reference(pts, edge, origin)
     assert np.array_equal(inverse, ref_inverse) and np.array_equal(counts, ref_counts)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_column_bounds_equal_numpys_axis_zero_reduction(seed: int) -> None:
+    for pts, _, _ in clouds(seed):
+        assert np.array_equal(column_min(pts), pts.min(axis=0))
+        assert np.array_equal(column_max(pts), pts.max(axis=0))
+    nan = np.array([[0.0, 1.0, 2.0], [np.nan, 3.0, -1.0]])
+    assert np.array_equal(column_min(nan), nan.min(axis=0), equal_nan=True)
