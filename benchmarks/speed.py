@@ -33,7 +33,12 @@ and the cores used say nothing about an idle machine): CPU s (user + sys) per st
 reach check 2.08 / 17.6, report 0.50 / 0.8, the rest (imports, hashing, writing)
 2.7 / 8.3; whole process 14.1 / 96.7 CPU s, peak memory 461 / 2895 MB (94 / 73 MB per
 M points); all 16 seams found, held (the fixed FANUC cell cannot reach a 2.4 m panel).
-The 60 s target needs the 97 CPU s halved again even with both cores fully used.
+Before/after on the same scans, one process at a time beside other work (commit 30a1257
+→ f95ec8f, same seams, verdicts and programs): 40 M points 113.7 → 83.7 CPU s, peak
+3351 → 2895 MB (load 8.6-11); the 5 M-point speed panel 17.7-19.8 → 13.7-15.8 CPU s and
+18.7-29.3 → 14.7-17.2 s wall (load 3.6-4.6, two runs each; at that load every stage used
+one core, so the two-core parts — fits, KD-tree queries and builds, cube keys — were
+not measured free). The 60 s target needs the 84 CPU s halved even with both cores.
 
 Usage: ``python benchmarks/speed.py [--points 5e6 | --scan PLY] [--no-paper]
 [--paper-timeout 1800] [--one-core] [--full-size [--sizes 5,10,20,40] [--cache DIR]]``.
