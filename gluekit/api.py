@@ -7,7 +7,7 @@ from gluekit import htmlkit
 from gluekit.atomic import open_atomic, write_bytes, write_text
 from gluekit.calibration import calibration_transform, fixture_placement, read_placement_file
 from gluekit.errors import InputError, PluginError, RecipeError, StageError
-from gluekit.geometry.grid import group_means, voxel_firsts, voxel_groups
+from gluekit.geometry.grid import column_max, column_min, group_means, voxel_firsts, voxel_groups
 from gluekit.geometry.rotations import (
     abb_quaternion_from_rotation,
     fanuc_wpr_deg_from_rotation,
@@ -102,6 +102,8 @@ __all__ = [
     "bead_indices",
     "calibration_transform",
     "check_rigid",
+    "column_max",
+    "column_min",
     "cut_part",
     "fanuc_wpr_deg_from_rotation",
     "fixture_placement",

@@ -12,6 +12,7 @@ cell, state, context, and ``stage()`` that times and records each plugin call.
 from __future__ import annotations
 
 import hashlib
+import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -21,6 +22,7 @@ import numpy as np
 
 from gluekit.acceptance import judge_seams
 from gluekit.errors import InputError, StageError
+from gluekit.geometry.grid import column_max, column_min
 from gluekit.naming import datum_names, rename_curves, rename_seams
 from gluekit.nominal_stage import Compared, held_messages, name_compared, run_nominal
 from gluekit.parts import (
@@ -59,7 +61,8 @@ def _loader_for(path: Path, registry: Registry) -> str:
 
 
 def _check_extent(cloud: Cloud, recipe: Recipe) -> None:
-    extent = float(np.linalg.norm(np.ptp(cloud.points, axis=0))) if len(cloud) else 0.0
+    pts = cloud.points
+    extent = float(np.linalg.norm(column_max(pts) - column_min(pts))) if len(cloud) else 0.0
     if recipe.units == "mm" and extent < METRE_SUSPECT_EXTENT_MM:
         raise InputError(
             f"the scan spans only {extent:.3g} mm but the recipe says units: mm; "
@@ -338,11 +341,12 @@ def _name_seams(run: Any, curves: list[Curve], compared: Compared | None) -> lis
 
 def _accept(run: Any) -> None:
     """Judge every fitted seam against the recipe's ``acceptance:`` (timed like a stage)."""
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), cpu_seconds()
     st = run.state
     st.acceptance = judge_seams(st.curves, st.seams, st.cloud, run.recipe.acceptance)
     seconds = round(time.perf_counter() - t0, 4)
     run.stages.append({"stage": "acceptance", "plugin": None, "status": "ok", "seconds": seconds})
+    run.logger.info("[acceptance] done in %.3f s (cpu %.3f s)", seconds, cpu_seconds() - cpu0)
     for verdict in st.acceptance:
         for why in verdict.reasons():
             run.ctx.messages.append(Message("warning", "acceptance", why))
@@ -365,6 +369,14 @@ def _solve(run: Any, paths: list[ToolPath], at: str = "") -> list[ToolPath]:
                 lambda _f, p, s=solve, q=paths: s(q, p, run.ctx),
             )
     return paths
+
+
+def cpu_seconds() -> float:
+    """CPU time (user + sys, s) of this process's threads and its waited-for children
+    (the extractor's forked fits): a stage's difference over its wall time is the cores
+    it used (benchmarks/speed.py)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def scan_fingerprint(scan: Path) -> str:

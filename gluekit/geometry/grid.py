@@ -14,33 +14,66 @@ written (the old contiguous-copy version wrote into Fortran-ordered inputs).
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 from numpy.typing import NDArray
 
+#: Fewer points than this get their cube keys on one thread (a thread costs more).
+_THREAD_ROWS = 1 << 20
 
-def _cell_keys(
-    points: NDArray[np.float64], edge_mm: float, origin_mm: NDArray[np.float64]
+
+def column_min(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(C,) least value of each column of (N, C) ``points``: ``points.min(axis=0)``, column
+    by column, which is ten times faster on (N, 3) clouds than numpy's axis-0 reduction
+    (that loops over rows three values at a time)."""
+    return np.array([points[:, k].min() for k in range(points.shape[1])])
+
+
+def column_max(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(C,) greatest value of each column of (N, C) ``points`` (see ``column_min``)."""
+    return np.array([points[:, k].max() for k in range(points.shape[1])])
+
+
+def cell_keys(
+    points: NDArray[np.float64],
+    edge_mm: float,
+    origin_mm: NDArray[np.float64],
+    dims: NDArray[np.int64] | None = None,
 ) -> NDArray[np.int64] | None:
-    """One int64 key per point for its cube, or None when the grid has ≥ 2**52 cells.
+    """One int64 key per point for its cube, or None when the grid has ≥ 2**52 cells:
+    ``(i * dims[1] + j) * dims[2] + k`` of its (i, j, k) cube.
 
-    The grid's size comes from the points' maxima (floor is monotone), so the key is
+    ``dims`` (cubes per axis) defaults to the points' maxima (floor is monotone), and the key is
     built column by column in one int64 array with one float64 buffer: no (N, 3)
     temporaries, whose fresh pages cost as much system time as the arithmetic (40 M
-    points, here)."""
+    points, here); large clouds in two halves on two threads."""
     n = len(points)
     if n == 0:
         return np.zeros(0, np.int64)
-    dims = np.floor((points.max(0) - origin_mm) / edge_mm).astype(np.int64) + 1
+    if dims is None:
+        dims = np.floor((column_max(points) - origin_mm) / edge_mm).astype(np.int64) + 1
     if float(dims[0]) * float(dims[1]) * float(dims[2]) >= 2.0**52:
         return None
-    buf = np.empty(n)
     key = np.zeros(n, np.int64)
-    for k in range(3):
-        np.subtract(points[:, k], origin_mm[k], out=buf)
-        buf /= edge_mm
-        np.floor(buf, out=buf)
-        key *= dims[k]
-        np.add(key, buf, out=key, casting="unsafe")  # exact: every value < 2**52
+
+    def rows(lo: int, hi: int) -> None:
+        buf = np.empty(hi - lo)
+        for k in range(3):
+            np.subtract(points[lo:hi, k], origin_mm[k], out=buf)
+            buf /= edge_mm
+            np.floor(buf, out=buf)
+            key[lo:hi] *= dims[k]
+            np.add(key[lo:hi], buf, out=key[lo:hi], casting="unsafe")  # exact: all < 2**52
+
+    if n < _THREAD_ROWS:
+        rows(0, n)
+        return key
+    # ufuncs release the GIL: the second half of the rows on a second thread (same values)
+    with ThreadPoolExecutor(1) as pool:
+        half = pool.submit(rows, n // 2, n)
+        rows(0, n // 2)
+        half.result()
     return key
 
 
@@ -64,7 +97,7 @@ def _sorted_cells(
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]] | None:
     """(order, first): a stable argsort of the points by cube and, in that order, True
     at the first point of each cube; None when the grid is too big for one key."""
-    key = _cell_keys(points, edge_mm, origin_mm)
+    key = cell_keys(points, edge_mm, origin_mm)
     if key is None:
         return None
     order = _stable_order(key)
