@@ -41,13 +41,13 @@ from gluekit.atomic import write_text
 from gluekit.calibrate_gate import convention_hint, residual_problems
 from gluekit.calibration import CalibrationLimits, judge, read_calibration_file
 from gluekit.errors import GluekitError, InputError
+from gluekit.files import sha256_file
 from gluekit.geometry.rotations import (
     rotation_from_abb_quaternion,
     rotation_from_fanuc_wpr_deg,
     rotation_from_kuka_abc_deg,
 )
 from gluekit.plugin import Plugin, RunContext
-from gluekit.recipe import sha256_file
 from gluekit.yamlpos import load_yaml
 
 FANUC_HEADER = ("x", "y", "z", "w", "p", "r")

@@ -33,8 +33,9 @@ from pathlib import Path
 from gluekit import __version__
 from gluekit.calibration import PLACEMENT_KINDS, calibration_age_days, fixture_placement
 from gluekit.errors import GluekitError, Problem, RecipeError
+from gluekit.files import file_kind
 from gluekit.plugin import Plugin, field_bounds, field_type_name
-from gluekit.recipe import Cell, Recipe, file_kind, load_cell, load_recipe
+from gluekit.recipe import Cell, Recipe, load_cell, load_recipe
 from gluekit.registry import get_registry
 from gluekit.trust import Trust, is_under
 from gluekit.yamlpos import load_yaml_raw

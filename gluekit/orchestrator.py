@@ -39,7 +39,8 @@ from typing import Any
 from gluekit import release, staging
 from gluekit.atomic import write_text
 from gluekit.errors import GluekitError, StageError
-from gluekit.pipeline import back, cpu_seconds, front, scan_fingerprint
+from gluekit.files import scan_fingerprint
+from gluekit.pipeline import back, cpu_seconds, front
 from gluekit.plugin import Message, RunContext, ScanState
 from gluekit.reasons import check_reasons
 from gluekit.recipe import Cell, Recipe, StageSpec

@@ -11,7 +11,6 @@ cell, state, context, and ``stage()`` that times and records each plugin call.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import time
 from dataclasses import replace
@@ -22,6 +21,7 @@ import numpy as np
 
 from gluekit.acceptance import judge_seams
 from gluekit.errors import InputError, StageError
+from gluekit.files import scan_fingerprint
 from gluekit.geometry.grid import column_max, column_min
 from gluekit.naming import datum_names, rename_curves, rename_seams
 from gluekit.nominal_stage import Compared, held_messages, name_compared, run_nominal
@@ -36,7 +36,7 @@ from gluekit.parts import (
     split_among,
 )
 from gluekit.plugin import Message
-from gluekit.recipe import Recipe, StageSpec, sha256_file
+from gluekit.recipe import Recipe, StageSpec
 from gluekit.registry import Registry
 from gluekit.types import Cloud, Curve, ToolPath
 
@@ -377,19 +377,3 @@ def cpu_seconds() -> float:
     it used (benchmarks/speed.py)."""
     t = os.times()
     return t.user + t.system + t.children_user + t.children_system
-
-
-def scan_fingerprint(scan: Path) -> str:
-    """sha256 of a scan file or bag folder."""
-    return sha256_file(scan) if scan.is_file() else _sha256_dir(scan)
-
-
-def _sha256_dir(folder: Path) -> str:
-    """sha256 over a folder's files (names and bytes), e.g. a ROS 2 bag."""
-    if not folder.exists():
-        raise InputError(f"{folder}: no such file or folder")
-    h = hashlib.sha256()
-    for f in sorted(p for p in folder.rglob("*") if p.is_file()):
-        h.update(f.relative_to(folder).as_posix().encode())
-        h.update(sha256_file(f).encode())
-    return h.hexdigest()

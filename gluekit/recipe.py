@@ -26,8 +26,6 @@ from __future__ import annotations
 
 import difflib
 import hashlib
-import os
-import stat
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +43,7 @@ from gluekit.calibration import (
     read_placement_file,
 )
 from gluekit.errors import InputError, PluginError, Problem, RecipeError, excerpt
+from gluekit.files import sha256_file
 from gluekit.geometry.transforms import check_rigid
 from gluekit.layout import (
     STATION_OVERLAP_MM,
@@ -183,37 +182,6 @@ def suggest(name: str, choices: list[str]) -> str:
     """A " (did you mean `x`?)" suffix when a close match exists."""
     close = difflib.get_close_matches(str(name), choices, n=1, cutoff=0.6)
     return f" (did you mean `{close[0]}`?)" if close else ""
-
-
-def sha256_file(path: Path) -> str:
-    """Hex sha256 of a regular file's bytes.
-
-    InputError for a FIFO, socket or device (opened without blocking, so a FIFO
-    never hangs the caller); OSError when it cannot be opened.
-    """
-    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-    try:
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            raise InputError(f"{path}: not a regular file ({file_kind(mode)}); not read")
-        h = hashlib.sha256()
-        while block := os.read(fd, 1 << 20):
-            h.update(block)
-    finally:
-        os.close(fd)
-    return h.hexdigest()
-
-
-def file_kind(mode: int) -> str:
-    """What ``st_mode`` says a file is, for messages: ``FIFO``, ``socket``, ..."""
-    kinds = (
-        (stat.S_ISDIR, "a folder"),
-        (stat.S_ISFIFO, "a FIFO"),
-        (stat.S_ISSOCK, "a socket"),
-        (stat.S_ISCHR, "a character device"),
-        (stat.S_ISBLK, "a block device"),
-    )
-    return next((name for test, name in kinds if test(mode)), "not a regular file")
 
 
 class _Checker:

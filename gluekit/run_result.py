@@ -19,9 +19,10 @@ import numpy as np
 
 from gluekit.acceptance import SeamVerdict
 from gluekit.calibration import calibration_age_days
+from gluekit.files import sha256_file
 from gluekit.plugin import RunContext, ScanState
 from gluekit.reasons import sentence
-from gluekit.recipe import Cell, Recipe, StageSpec, sha256_file
+from gluekit.recipe import Cell, Recipe, StageSpec
 from gluekit.result import (
     AcceptanceEntry,
     CalibrationFileInfo,

@@ -24,7 +24,7 @@ import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from gluekit.recipe import file_kind
+from gluekit.files import file_kind
 from gluekit.sanitize import safe_id, scan_stem
 
 BAG_MARKER = "metadata.yaml"

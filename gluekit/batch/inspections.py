@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any
 from gluekit.batch.ledger import utc_now
 from gluekit.batch.plan import bare_rel
 from gluekit.errors import GluekitError
-from gluekit.recipe import sha256_file
+from gluekit.files import sha256_file
 from gluekit.registry import Registry, get_registry
 from gluekit.result import versions
 
@@ -176,7 +176,7 @@ def _load(path: Path) -> dict[str, Any] | None:
 def _unchanged(run: BatchRun, task: InspectTask, plan: Path) -> dict[str, Any] | None:
     """The row of an intact inspection of this plan from the same inputs, else None."""
     from gluekit.batch.run import _intact
-    from gluekit.pipeline import scan_fingerprint
+    from gluekit.files import scan_fingerprint
 
     insp = None if run.force else _load(plan.parent / INSPECTION_FILE)
     if insp is None or not _intact(plan.parent, insp):

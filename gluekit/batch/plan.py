@@ -57,8 +57,9 @@ from gluekit.batch.config import (
 from gluekit.batch.discovery import Skip, walk
 from gluekit.batch.ledger import Ledger
 from gluekit.errors import GluekitError, Problem, RecipeError
+from gluekit.files import sha256_file
 from gluekit.overrides import check_overrides
-from gluekit.recipe import Cell, sha256_file
+from gluekit.recipe import Cell
 from gluekit.registry import Registry
 from gluekit.sanitize import safe_id, scan_stem, unique_ids
 from gluekit.trust import BatchTrust, is_under, real

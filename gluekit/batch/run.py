@@ -37,7 +37,7 @@ from gluekit.batch.ledger import Ledger, is_retry, utc_now
 from gluekit.batch.plan import BatchItem, BatchSummary, Plan, assign_ids, unique_cell_names
 from gluekit.batch.worker import CellTask, Task, work, write_failure
 from gluekit.errors import GluekitError, RecipeError
-from gluekit.orchestrator import scan_fingerprint
+from gluekit.files import scan_fingerprint
 from gluekit.recipe import Cell, Recipe
 from gluekit.registry import Registry
 from gluekit.result import versions

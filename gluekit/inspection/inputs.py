@@ -13,9 +13,10 @@ import yaml
 from pydantic import ValidationError
 
 from gluekit.errors import InputError, Problem, RecipeError
+from gluekit.files import sha256_file
 from gluekit.pipeline import METRE_SUSPECT_EXTENT_MM, _loader_for
 from gluekit.plugin import Message, RunContext
-from gluekit.recipe import Cell, Recipe, StageSpec, load_cell, load_recipe, sha256_file
+from gluekit.recipe import Cell, Recipe, StageSpec, load_cell, load_recipe
 from gluekit.registry import Registry
 from gluekit.result import ScanResult
 from gluekit.types import Cloud, Curve, FitStats

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from gluekit.errors import GluekitError, InputError, StageError
+from gluekit.files import scan_fingerprint
 from gluekit.inspection import entries, rework
 from gluekit.inspection.inputs import (
     Inputs,
@@ -39,7 +40,6 @@ from gluekit.inspection.inputs import (
     resolve,
 )
 from gluekit.inspection.result import SCHEMA, InspectionResult, dump, write_inspection
-from gluekit.pipeline import scan_fingerprint
 from gluekit.plugin import Message, RunContext, ScanState
 from gluekit.recipe import StageSpec
 from gluekit.registry import Registry, get_registry

@@ -15,7 +15,7 @@ from gluekit.batch import BatchSummary, run_batch
 from gluekit.batch.ledger import Ledger
 from gluekit.cli import main
 from gluekit.errors import RecipeError
-from gluekit.recipe import sha256_file
+from gluekit.files import sha256_file
 
 from ._inspect_pair import CELL, RECIPE, Pair
 
