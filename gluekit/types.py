@@ -329,19 +329,6 @@ class PoseConfig:
         if len(self.joint_windows_deg) != 6:
             raise ValueError(f"PoseConfig: {len(self.joint_windows_deg)} joint windows, expected 6")
 
-    def allows(self, q_deg: NDArray[Any], slack_deg: float = 0.0) -> NDArray[np.bool_]:
-        """Which of the controller joint values ``q_deg`` (K, 6), degrees, lie in the windows.
-
-        ``slack_deg`` widens every window on both sides (a joint on a boundary of the
-        notation, within the rounding of the written pose, counts on either side).
-        """
-        q = np.atleast_2d(np.asarray(q_deg, dtype=float))
-        ok = np.ones(q.shape[0], dtype=bool)
-        for j, win in enumerate(self.joint_windows_deg):
-            if win is not None:
-                ok &= (q[:, j] >= win[0] - slack_deg) & (q[:, j] < win[1] + slack_deg)
-        return ok
-
 
 TrackMotion = Literal["continuous", "stops"]
 

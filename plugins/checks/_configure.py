@@ -111,7 +111,7 @@ def select(
     Every branch of the closed form, with every turn of each joint inside the
     controller's limits (the controller takes no other), is kept when its
     posture and joint values match the written ``PoseConfig``; ``slack_deg``
-    widens the joint windows (``PoseConfig.allows``). Returns the selected
+    widens the joint windows (``PoseConfig.joint_windows_deg``) on both sides. Returns the selected
     controller joints (M, 6), degrees (meaningful where the count is 1), and
     per pose how many solutions match (``OUT_OF_REACH`` when none exists at all).
     """
