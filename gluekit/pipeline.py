@@ -36,6 +36,7 @@ from gluekit.parts import (
 from gluekit.plugin import Message
 from gluekit.recipe import Recipe, StageSpec, sha256_file
 from gluekit.registry import Registry
+from gluekit.trackplan import plan_continuous
 from gluekit.types import Cloud, Curve, ToolPath
 
 #: Joint margin (deg) the track plan asks for when every pose of a seam allows it: the
@@ -190,42 +191,81 @@ def _stations(run: Any) -> None:
 
 
 def _track(run: Any) -> None:
-    """Stop-and-seal on the cell's linear track: seams in stretches, one track position each.
+    """The robot on the cell's linear track: where the track stands, or how it moves.
 
     The seams are processed once (robot frame, the track at its zero); the
-    check with a ``margins`` extra scores every bead pose with the track at
-    each candidate position (``TrackSpec.plan_step_mm`` apart over its travel);
-    ``gluekit.parts.plan_stops`` then cuts each seam into the fewest stretches
-    and gives each the position with the best joint margins — first asking every
-    joint to stay ``ROOMY_MARGIN_DEG`` inside its limits where some position
-    allows that at every pose, else only the check's own margin. Each path carries
-    its position as ``ToolPath.track_mm`` (constant over it) for the solve, the
+    check with a ``margins`` extra scores every pose with the track at each
+    candidate position (``TrackSpec.plan_step_mm`` apart over its travel).
+    ``motion: continuous`` (a coordinated track): each seam in one piece, the
+    track moving with the arm (``gluekit.trackplan.plan_continuous``: the least
+    track travel within the positions that keep the joints' margins, within the
+    track's top speed at the process speed); a seam no such curve exists for is
+    sealed stop-and-seal instead, with a warning. ``motion: stops``: ``_stops``.
+    Each path carries its readings as ``ToolPath.track_mm`` for the solve, the
     post (the extended axis) and the checks. One program.
     """
     r, ctx, st = run.recipe, run.ctx, run.state
     track = run.cell.robot.track
-    if track.motion == "continuous":
-        ctx.warn(
-            "track: coordinated motion (the track moving while the arm seals) is not "
-            "planned; each seam is sealed in stretches with the track standing still"
-        )
     robot = run.stage("process", r.process, lambda f, p: f(st.paths_scan, p, ctx))
     if not robot:
         return
     lo, hi = track.range_mm
     readings = np.unique(np.r_[np.arange(lo, hi, track.plan_step_mm), hi])
+    planned: dict[int, list[ToolPath]] = {}
+    if track.motion == "continuous":
+        rated = [_margins(run, [_at(p, e) for p in robot], f"@track={e:g}") for e in readings]
+        moving = []
+        for i, path in enumerate(robot):
+            plan = plan_continuous(
+                readings,
+                np.stack([row[i][0] for row in rated]),
+                np.stack([row[i][1] for row in rated]),
+                path.positions,
+                path.speed_mm_s,
+                track,
+                ROOMY_MARGIN_DEG,
+            )
+            if plan.track_mm is None:
+                ctx.warn(
+                    f"track: seam {path.key} cannot be sealed with the track moving ({plan.why}); "
+                    "sealed in stretches with the track standing still"
+                )
+                continue
+            planned[i] = [replace(path, track_mm=plan.track_mm, joints_deg=None, postures=())]
+            e = plan.track_mm
+            moving.append(
+                f"{path.key} {e[0]:.1f}→{e[-1]:.1f} mm (up to {plan.max_speed_mm_s:.0f} mm/s)"
+            )
+        if moving:
+            ctx.info(f"track: coordinated motion: {', '.join(moving)}")
+    rest = [i for i in range(len(robot)) if i not in planned]
+    if rest:
+        planned.update(zip(rest, _stops(run, [robot[i] for i in rest], readings), strict=True))
+    _back_robot(run, [p for i in range(len(robot)) for p in planned[i]], "")
+
+
+def _stops(run: Any, robot: list[ToolPath], readings: np.ndarray) -> list[list[ToolPath]]:
+    """Stop-and-seal: each seam of ``robot`` in stretches, one track position each.
+
+    ``gluekit.parts.plan_stops`` cuts each seam into the fewest stretches and
+    gives each the candidate position (``readings``, mm) with the best joint
+    margins — first asking every joint to stay ``ROOMY_MARGIN_DEG`` inside its
+    limits where some position allows that at every pose, else only the check's
+    own margin. Per seam, its stretches in bead order.
+    """
+    track = run.cell.robot.track
     # each seam with its approach and retract placed at every pose: where a stretch may end
     trials = [[path, *air_paths(path)] for path in robot]
     flat = [t for group in trials for t in group]
     rated = [_margins(run, [_at(p, e) for p in flat], f"@track={e:g}") for e in readings]
-    paths: list[ToolPath] = []
+    out: list[list[ToolPath]] = []
     first = 0
     for path, group in zip(robot, trials, strict=True):
         rows = range(first, first + len(group))
         first += len(group)
         bead = bead_indices(path)
         if bead.size < 2:
-            paths.append(_at(path, float(readings[0])))
+            out.append([_at(path, float(readings[0]))])
             continue
         ok = np.stack([np.logical_and.reduce([r[i][0] for i in rows]) for r in rated])
         margin = np.stack([np.minimum.reduce([r[i][1] for i in rows]) for r in rated])
@@ -235,14 +275,17 @@ def _track(run: Any) -> None:
             ok = roomy
         runs = plan_stops(np.asarray(path.s_mm)[bead], ok, margin, track.overlap_mm, lead_mm(path))
         if len(runs) == 1:
-            paths.append(_at(path, float(readings[runs[0][0]])))
+            out.append([_at(path, float(readings[runs[0][0]]))])
             continue
+        parts = []
         for n, (k, a, b) in enumerate(runs, 1):
             part = cut_part(path, int(bead[a]), int(bead[b]), n)
-            paths.append(_at(part, float(readings[k])))
+            parts.append(_at(part, float(readings[k])))
+        out.append(parts)
+    paths = [p for parts in out for p in parts]
     stops = ", ".join(f"{p.key} at {p.track_mm[0]:g} mm" for p in paths if p.track_mm is not None)
-    ctx.info(f"track: {len(paths)} stretches: {stops}")
-    _back_robot(run, paths, "")
+    run.ctx.info(f"track: {len(paths)} stretches: {stops}")
+    return out
 
 
 def _at(path: ToolPath, e_mm: float) -> ToolPath:

@@ -7,7 +7,9 @@ The two-station cell (recipes/cells/fanuc-m900ia-stations.yaml) seals each stret
 the station whose reach passes with the best joint margin: one program per station,
 each checked, and together they cover every seam end to end with overlapping beads. The
 track cell (recipes/cells/fanuc-m900ia-track.yaml) seals each seam in stretches, the rail
-standing still during each (E1 in every P[]), one program.
+standing still during each (E1 in every P[]), one program. The same rail coordinated with
+the arm (``motion: continuous``, the cell made here from the track cell) seals each seam in
+one piece, E1 moving with the gun.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from tests.test_end_to_end import densify
 REPO = Path(__file__).resolve().parents[1]
 CELLS = REPO / "recipes" / "cells"
 SINGLE, STATIONS, TRACK = "fanuc-m900ia", "fanuc-m900ia-stations", "fanuc-m900ia-track"
+MOVING = "fanuc-m900ia-track-moving"
 LENGTH_MM = 2000.0
 STEP_MM = 0.02  # truth densified this finely
 
@@ -50,6 +53,8 @@ def planned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     write_ply(scans / "panel.ply", scan.points)
     out = tmp_path_factory.mktemp("long-out")
     cells = [CELLS / f"{c}.yaml" for c in (SINGLE, STATIONS, TRACK)]
+    moving = _moving_cell(tmp_path_factory.mktemp("long-cells") / f"{MOVING}.yaml")
+    cells.append(moving)
     # the Z recipe without its nominal layout: that is the sample z-flat's design, not this panel's
     data = yaml.safe_load((REPO / "recipes" / "z-stringer.yaml").read_text())
     data.pop("nominal", None)
@@ -57,7 +62,17 @@ def planned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     recipe.write_text(yaml.safe_dump(data))
     run_batch(scans, out, recipe=recipe, cell=cells)
     results = {p.parent.name: p.parent for p in out.glob("**/result.json")}
-    return out, {"truth": scan.truth, "dirs": results}
+    return out, {"truth": scan.truth, "dirs": results, "moving_cell": moving}
+
+
+def _moving_cell(path: Path) -> Path:
+    """The track cell with the rail coordinated with the arm during each seam."""
+    data = yaml.safe_load((CELLS / f"{TRACK}.yaml").read_text())
+    data["name"] = MOVING
+    data["robot"]["track"]["motion"] = "continuous"
+    data["calibration"] = {k: str((CELLS / v).resolve()) for k, v in data["calibration"].items()}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
 
 
 def result(planned, cell: str) -> dict:
@@ -149,3 +164,61 @@ def test_the_track_cell_releases_it_in_stretches_each_at_one_rail_position(plann
         assert spans[0][0] < 5.0 and spans[-1][1] > length - 5.0, (k, spans, length)
         for (_, end), (start, _) in itertools.pairwise(spans):
             assert end - start >= track.overlap_mm, (k, spans)
+
+
+def _speeds(text: str) -> dict[str, float]:
+    """P[] name → programmed TCP speed (mm/s) of the linear move to it."""
+    import re
+
+    return {m[1]: float(m[2]) for m in re.finditer(r"L P\[(\d+)\] (\d+(?:\.\d*)?)mm/sec", text)}
+
+
+def test_the_coordinated_track_seals_each_seam_in_one_piece_with_e1_moving(planned) -> None:
+    """Each seam — which the rail standing still cannot seal in one piece (the stop-and-seal
+    cell needs two stretches or more) — is one path of the one released program: its
+    positions lie on the true seam end to end, E1 varies monotonically along it within the
+    travel, and the rail's speed at the programmed TCP speed stays within its top speed."""
+    r = result(planned, MOVING)
+    assert r["status"] == "released", r["reasons"]
+    assert [c["name"] for c in r["checks"]] == ["reach"] and r["checks"][0]["passed"]
+    assert [p["name"] for p in r["programs"]] == ["PANEL"] and r["programs"][0]["released"]
+    cell = load_cell(planned[1]["moving_cell"])
+    track = cell.robot.track
+    assert track.motion == "continuous"
+    stops = parse_ls((planned[1]["dirs"][TRACK] / "programs" / "PANEL.LS").read_bytes().decode())
+    text = (planned[1]["dirs"][MOVING] / "programs" / "PANEL.LS").read_bytes().decode()
+    listing = parse_ls(text)
+    e1 = {n: ext["E1"] for n, ext in listing.external.items()}
+    assert len(e1) == len(listing.positions)
+    scan_from_robot = np.linalg.inv(cell.calibration["robot_from_tracker"])
+    seams = [densify(np.asarray(s["points"]), STEP_MM) for s in planned[1]["truth"]["seams"]]
+    speeds = _speeds(text)
+    names = sorted(listing.positions, key=int)
+    pts = np.array([listing.positions[n][:3, 3] for n in names])
+    scan = pts @ scan_from_robot[:3, :3].T + scan_from_robot[:3, 3]
+    e = np.array([e1[n] for n in names])
+    for k, seam in enumerate(seams):
+        d, i = cKDTree(seam).query(scan)
+        on = np.flatnonzero(d < 0.1)
+        # the stop-and-seal plan needed several rail positions for this seam
+        d_stop, _ = cKDTree(seam).query(
+            np.array([p[:3, 3] for p in stops.positions.values()]) @ scan_from_robot[:3, :3].T
+            + scan_from_robot[:3, 3]
+        )
+        on_stop = [n for n, dd in zip(stops.positions, d_stop, strict=True) if dd < 0.1]
+        assert len({stops.external[n]["E1"] for n in on_stop}) >= 2
+        # one piece: consecutive P[]s from the seam's start to its end
+        assert np.all(np.diff(on) == 1), k
+        s = i[on] * STEP_MM
+        length = STEP_MM * (len(seam) - 1)
+        assert min(s[0], s[-1]) < 5.0 and max(s[0], s[-1]) > length - 5.0, (k, s[[0, -1]])
+        rail = e[on]
+        step = np.diff(rail)
+        assert np.all(step >= -1e-3) or np.all(step <= 1e-3), k  # monotone
+        assert np.ptp(rail) > 100.0, k  # the rail really moves along the seam
+        assert track.range_mm[0] <= rail.min() and rail.max() <= track.range_mm[1]
+        dist = np.linalg.norm(np.diff(pts[on], axis=0), axis=1)
+        v = np.array([speeds[names[j]] for j in on[1:]])
+        moving = dist > 0.01
+        rate = np.abs(step[moving]) * v[moving] / dist[moving]
+        assert rate.max() <= track.max_speed_mm_s + 1e-6, (k, rate.max())

@@ -8,12 +8,19 @@ the prismatic joint locked at e. The whole chain — the track as a prismatic
 joint at the root of the Pinocchio model, the arm on its carriage
 (``rail_model``) — gives the forward kinematics the check verifies the written
 program with: the written track reading and the solved arm joints must put the
-TCP on the written pose (``chain_failures``). A track moving during a stretch
-(coordinated motion, ``motion: continuous``) is not supported here.
+TCP on the written pose (``chain_failures``).
+
+Coordinated motion (``motion: continuous``): the reading changes from pose to
+pose. The arm at reading e reaching world pose T is the arm at the track's zero
+reaching ``carriage_from_world(e) @ T`` (``carried``), so every pose is solved with
+the reading it will have, the joint tests (limits, flips, joint speeds) follow
+that solution, the clearance and the programmed speed stay in the world, and the
+track's own speed is checked against its top speed (``track_speed_failures``).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -21,6 +28,10 @@ from gluekit_plugins.checks._evaluate import failures_of
 from gluekit_plugins.checks._kin import MM, Arm
 
 from gluekit.api import CheckFailure, FloatArray, StageError, ToolPath, TrackSpec
+from gluekit.trackplan import track_speed_mm_s
+
+#: A track reading: one for a stretch sealed standing still, (M,) per pose when it moves.
+Reading = float | FloatArray | None
 
 
 def cell_track(ctx: Any) -> TrackSpec | None:
@@ -28,8 +39,9 @@ def cell_track(ctx: Any) -> TrackSpec | None:
     return getattr(getattr(getattr(ctx, "cell", None), "robot", None), "track", None)
 
 
-def reading(path: ToolPath, track: TrackSpec | None) -> float | None:
-    """The one track reading (mm) ``path`` is sealed at; None in a cell without a track."""
+def reading(path: ToolPath, track: TrackSpec | None) -> Reading:
+    """The track reading (mm) ``path`` is sealed at: one value when the track stands still,
+    (M,) per pose when it moves with the arm (coordinated tracks); None without a track."""
     if track is None:
         if path.track_mm is not None:
             raise StageError(f"reach: {path.key} carries track positions but the cell has no track")
@@ -40,12 +52,55 @@ def reading(path: ToolPath, track: TrackSpec | None) -> float | None:
             "(the plan chooses one per stretch; was the path made outside gluekit's pipeline?)"
         )
     e = np.asarray(path.track_mm, dtype=float)
-    if float(np.ptp(e)) > 1e-6:
+    if float(np.ptp(e)) <= 1e-6:
+        return float(e[0])
+    if not track.coordinated:
         raise StageError(
             f"reach: {path.key}: the track moves during the stretch ({e.min():.1f}–{e.max():.1f} "
-            "mm); only stop-and-seal (motion: stops) is checked"
+            "mm) but the cell's track is not coordinated with the arm (coordinated: false)"
         )
-    return float(e[0])
+    return e
+
+
+def carried(rails: Rails, e: Reading, poses: FloatArray) -> tuple[Arm, FloatArray]:
+    """The arm to solve ``poses`` (M, 4, 4) world, mm, with and the poses as it sees them:
+    the arm at reading ``e`` and the poses themselves for one reading; for a reading per
+    pose, the arm at the track's zero and each pose in the frame the track carries."""
+    if e is None or np.ndim(e) == 0:
+        return rails.at(None if e is None else float(e)), poses
+    assert rails.track is not None
+    carriage_from_world = np.linalg.inv(rails.track.world_from_carriage(np.asarray(e)))
+    local = np.einsum("mij,mjk->mik", carriage_from_world, np.asarray(poses, dtype=float))
+    return rails.at(rails.track.zero_mm), local
+
+
+def on_carriage(rails: Rails, path: ToolPath) -> tuple[Arm, ToolPath]:
+    """The arm to solve ``path`` with and the path as it sees it (``carried``)."""
+    e = reading(path, rails.track)
+    arm, local = carried(rails, e, np.asarray(path.poses))
+    return arm, path if local is path.poses else replace(path, poses=local)
+
+
+def track_speed_failures(
+    path: ToolPath, e: Reading, poses: FloatArray, track: TrackSpec | None
+) -> list[CheckFailure]:
+    """Failures where the track, moving with the arm, exceeds its top speed at the
+    programmed TCP speed (world poses (M, 4, 4), mm); none for a track standing still."""
+    if track is None or e is None or np.ndim(e) == 0:
+        return []
+    speed = track_speed_mm_s(np.asarray(poses)[:, :3, 3], np.asarray(e), path.speed_mm_s)
+    return failures_of(
+        "track_speed",
+        speed > track.max_speed_mm_s,
+        speed,
+        track.max_speed_mm_s,
+        path.seam_id,
+        np.asarray(path.s_mm),
+        "max",
+        quantity="track speed",
+        unit="mm/s",
+        roles=tuple(path.roles),
+    )
 
 
 class Rails:
@@ -100,20 +155,22 @@ def rail_model(arm: Arm, track: TrackSpec) -> Any:
 def chain_failures(
     rails: Rails,
     path: ToolPath,
-    e: float,
+    e: float | FloatArray,
     q_urdf: FloatArray,
     poses: FloatArray,
     ok: Any,
     tol_mm: float,
 ) -> list[CheckFailure]:
-    """Failures where the whole chain (track at ``e``, arm at ``q_urdf`` (M, 6) rad) puts the
-    TCP more than ``tol_mm`` from the written poses (M, 4, 4) — checked where ``ok``."""
+    """Failures where the whole chain (track at ``e``, one reading or (M,), arm at ``q_urdf``
+    (M, 6) rad) puts the TCP more than ``tol_mm`` from the written world poses (M, 4, 4) —
+    checked where ``ok``."""
     model, data, fid, zero = rails.chain()
     pin = zero.pin
     assert rails.track is not None
     err = np.zeros(len(poses))
+    at = np.broadcast_to(np.asarray(e, dtype=float), (len(poses),))
     for i, q in enumerate(np.asarray(q_urdf)):
-        q7 = np.r_[(e - rails.track.zero_mm) * MM, q]
+        q7 = np.r_[(at[i] - rails.track.zero_mm) * MM, q]
         pin.forwardKinematics(model, data, q7)
         t = zero.world_from_urdf @ pin.updateFramePlacement(model, data, fid).homogeneous
         err[i] = np.linalg.norm(t[:3, 3] / MM - poses[i, :3, 3])
@@ -133,10 +190,14 @@ def chain_failures(
 
 
 def reading_failures(
-    path: ToolPath, e_plan: float, written: FloatArray | None, track: TrackSpec, tol_mm: float
-) -> tuple[float, list[CheckFailure]]:
-    """The written track reading (mm) and failures where it is missing, differs from the
-    plan by more than ``tol_mm``, or lies outside the track's travel."""
+    path: ToolPath,
+    e_plan: float | FloatArray,
+    written: FloatArray | None,
+    track: TrackSpec,
+    tol_mm: float,
+) -> tuple[float | FloatArray, list[CheckFailure]]:
+    """The written track reading (mm; (M,) when it moves) and failures where it is missing,
+    differs from the plan by more than ``tol_mm``, or lies outside the track's travel."""
     s, roles = np.asarray(path.s_mm), tuple(path.roles)
     m = len(s)
     if written is None or len(written) != m:
@@ -170,4 +231,4 @@ def reading_failures(
         unit="mm",
         roles=roles,
     )
-    return float(w[0]), fails
+    return (float(w[0]) if np.ndim(e_plan) == 0 else w), fails

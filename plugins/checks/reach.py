@@ -23,6 +23,7 @@ in it. The cloud (scan frame) is mapped with ``robot_from_tracker``.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -33,10 +34,13 @@ from gluekit_plugins.checks._evaluate import SeamVerdict, evaluate_seam, failure
 from gluekit_plugins.checks._kin import Arm
 from gluekit_plugins.checks._rail import (
     Rails,
+    carried,
     cell_track,
     chain_failures,
+    on_carriage,
     reading,
     reading_failures,
+    track_speed_failures,
 )
 from gluekit_plugins.checks._spin import FIXABLE, suggest_spin
 from gluekit_plugins.checks._track import IkSettings
@@ -352,11 +356,15 @@ def solve(paths: list[ToolPath], params: ReachParams, ctx: Any) -> list[ToolPath
         ctx.warn("no cell: no joint solution for the post to write")
         return paths
     rails, settings = setup
-    lim, track = (params.joint_margin_deg, params.min_manipulability), cell_track(ctx)
-    return [
-        solve_path(rails.at(reading(p, track)), p, settings, *lim) if len(p.s_mm) else p
-        for p in paths
-    ]
+    lim = (params.joint_margin_deg, params.min_manipulability)
+    out = []
+    for p in paths:
+        if not len(p.s_mm):
+            out.append(p)
+            continue
+        arm, seen = on_carriage(rails, p)  # the pose as the base sees it on a moving track
+        out.append(replace(solve_path(arm, seen, settings, *lim), poses=p.poses))
+    return out
 
 
 def margins(
@@ -368,8 +376,8 @@ def margins(
     if setup is None:
         return None
     rails, settings = setup
-    lim, track = (params.joint_margin_deg, params.min_manipulability), cell_track(ctx)
-    return [pose_margins(rails.at(reading(p, track)), p, settings, *lim) for p in paths]
+    lim = (params.joint_margin_deg, params.min_manipulability)
+    return [pose_margins(*on_carriage(rails, p), settings, *lim) for p in paths]
 
 
 def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: Any) -> CheckReport:
@@ -398,18 +406,19 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
             continue
         from_rb = sources[path.key] == "readback"
         e, fails = _reading(rails, path, from_rb, tracks, params)
-        arm = rails.at(e)
+        arm, seen = carried(rails, e, poses)  # seen: as the base sees them (moving track)
         joints, more = seam_joints(
-            arm, path, poses, configs.get(path.key), from_rb, settings, params, ctx
+            arm, path, seen, configs.get(path.key), from_rb, settings, params, ctx
         )
         clear = clearance(poses) if clearance is not None else None
         verdict = evaluate_seam(arm, joints, poses, path, clear, params)
         if e is not None:
             tol = params.readback_tol_mm + params.ik_tol_mm
             fails += chain_failures(rails, path, e, joints.q, poses, joints.ok, tol)
+            fails += track_speed_failures(path, e, poses, rails.track)
         verdicts[path.key] = verdict
         failures += fails + more + verdict.failures
-        _spin_note(arm, poses, path, verdict, settings, params, ctx, spins)
+        _spin_note(arm, seen, path, verdict, settings, params, ctx, spins)
     if not verdicts:
         return CheckReport(name="reach", passed=not failures, failures=tuple(failures))
     metrics, series = _summary(arm, verdicts, sources, spins)
@@ -420,7 +429,7 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
 
 def _reading(
     rails: Rails, path: ToolPath, from_rb: bool, tracks: dict[str, np.ndarray], p: ReachParams
-) -> tuple[float | None, list[CheckFailure]]:
+) -> tuple[float | np.ndarray | None, list[CheckFailure]]:
     """The track reading to check ``path`` at — the written one when the program is read
     back — and failures of the written reading; (None, []) in a cell without a track."""
     e = reading(path, rails.track)
