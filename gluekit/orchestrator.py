@@ -231,6 +231,7 @@ def _status(run: _Run, failed: str | None) -> tuple[str, list[str]]:
         reasons += run.state.nominal.reasons
     for check in run.state.checks:
         reasons += check_reasons(check)
+    reasons += release.station_reasons(run.state.programs, run.state.checks, len(run.recipe.checks))
     if run.recipe.extract is None or run.recipe.process is None:
         reasons.append("the recipe stops before the process stage: no robot program")
     elif run.cell is None:
@@ -476,6 +477,12 @@ def _deliver(run: _Run, result: ScanResult) -> ScanResult:
     spec = run.cell.upload if run.cell is not None else None
     if spec is None:
         return result
+    refused = release.station_reasons(run.state.programs, run.state.checks, len(run.recipe.checks))
+    if refused:  # the verdict holds such a scan already: never send an unchecked station
+        result = _downgrade(run, result, refused, retry=False)
+        run.upload = release.upload_record(True, False, f"refused: {refused[0]}")
+        result = result.model_copy(update=run_fields(run, time.perf_counter() - run.t0))
+        return _write_outputs(run, result)
     sent: list[dict[str, Any]] = []
     try:
         for program in run.state.programs:

@@ -13,6 +13,13 @@ Rules (docs/architecture.md, "Release gate"):
 - Upload runs only for a released scan, once all its outputs are on disk; otherwise
   result.json's ``upload`` says why nothing was sent. No option uploads a held or
   failed program.
+- Robot stations (``stations:``): each station writes its own program, checked on its
+  own (reports ``<check>@<station>``). A station program is released only when every
+  check of the recipe ran on it and passed (``station_verdict``); one that was not
+  checked, or failed, holds the *whole* scan — every station's program — and the
+  reason names the station: a panel sealed by only some of its stations is a defect
+  (a half-sealed seam), so no station is sent its program unless all can seal theirs.
+  The upload refuses again, program by program, before sending anything.
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from gluekit.atomic import write_text
 from gluekit.errors import GluekitError, StageError
 from gluekit.plugin import RunContext
 from gluekit.registry import Registry
-from gluekit.types import Program
+from gluekit.types import CheckReport, Program
 
 #: Suffix of a not-for-production file whose post cannot mark it inside.
 UNMARKED_SUFFIX = ".not-for-production"
@@ -114,3 +121,39 @@ def held_upload(status: str) -> dict[str, Any]:
     return upload_record(
         True, False, f"not sent: the scan is {status}; only released programs are uploaded"
     )
+
+
+def station_verdict(
+    program: Program, checks: list[CheckReport | None], n_checks: int
+) -> str | None:
+    """Why a station's ``program`` may not be released, None when it may (or when it is
+    not a station program: ``program.meta["station"]`` unset).
+
+    Its own checks are the reports named ``<check>@<station>``; all ``n_checks`` of the
+    recipe's checks must have run on it and passed.
+    """
+    station = program.meta.get("station")
+    if not station:
+        return None
+    own = [c for c in checks if c is not None and c.name.endswith(f"@{station}")]
+    failed = [c.name for c in own if not c.passed]
+    if failed:
+        return (
+            f"station {station}: its program {program.name} failed {', '.join(failed)}; "
+            "every station's program is held, since a panel sealed by only some of its "
+            "stations is a defect"
+        )
+    if n_checks == 0 or len(own) < n_checks:
+        return (
+            f"station {station}: its program {program.name} was not checked ({len(own)} of "
+            f"the recipe's {n_checks} checks ran on it); a station program is released only "
+            "once its own checks pass"
+        )
+    return None
+
+
+def station_reasons(
+    programs: list[Program], checks: list[CheckReport | None], n_checks: int
+) -> list[str]:
+    """``station_verdict`` of every program: the reasons that hold a scan with stations."""
+    return [why for p in programs if (why := station_verdict(p, checks, n_checks)) is not None]
