@@ -10,7 +10,9 @@ apart):
 1. the allowed readings of each pose: those where the reach passes with every
    joint ``roomy_deg`` inside its limits, where such a reading exists at every
    pose, else those where the reach passes;
-2. one connected band of them per pose, chosen by dynamic programming for the
+2. a single refused reading between two allowed ones counts as allowed (a rating
+   artefact: each rating tracks the whole path at one reading, and may stay lost);
+   one connected band of them per pose, chosen by dynamic programming for the
    least track travel (where a pose's allowed readings split in two, the plan
    keeps to one side), shrunk by up to half a step on each side away from where
    the ratings stop;
@@ -95,7 +97,7 @@ def plan_continuous(
     r = np.asarray(readings_mm, dtype=float)
     ok = np.asarray(passes, dtype=bool)
     roomy = ok & (np.asarray(margin_deg, dtype=float) >= roomy_deg)
-    allowed = roomy if roomy.any(axis=0).all() else ok
+    allowed = _bridged(roomy if roomy.any(axis=0).all() else ok)
     if not allowed.any(axis=0).all():
         bad = int(np.argmin(allowed.any(axis=0)))
         return ContinuousPlan(None, why=f"pose {bad} passes at no track position")
@@ -110,6 +112,18 @@ def plan_continuous(
         )
         return ContinuousPlan(None, top, why)
     return ContinuousPlan(e, top)
+
+
+def _bridged(allowed: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """``allowed`` (K, M) with a single refused reading between two allowed ones allowed.
+
+    The ratings track the whole path with the track standing at each reading; a
+    tracking that starts where the path is out of reach may stay lost where it is not
+    (one bad row among good neighbours). The gap is bridged here; the check verifies.
+    """
+    out = allowed.copy()
+    out[1:-1] |= allowed[:-2] & allowed[2:]
+    return out
 
 
 def _least_travel(r: FloatArray, allowed: NDArray[np.bool_]) -> NDArray[np.int64]:

@@ -143,3 +143,41 @@ def test_posts_refuse_a_track_cell_path_without_a_track_position(robot_paths, ct
     out_of_travel = [replace(p, track_mm=np.full(len(p.s_mm), 3500.0)) for p in robot_paths]
     with pytest.raises(StageError, match="outside the travel"):
         fanuc.run(out_of_travel, fanuc.params(), ctx)
+
+
+@pytest.mark.parametrize("post", ["fanuc", "kuka", "abb"])
+def test_a_track_moving_with_the_arm_is_written_pose_by_pose(robot_paths, ctx, post) -> None:
+    """Coordinated motion: the reading changes at every pose (a ramp along each seam); each
+    post writes each pose's own reading beside it, world-frame poses, and the clean-room
+    parser finds the ramp again pose for pose."""
+    track = replace(_track(True), motion="continuous")
+    ramps = [
+        np.linspace(e, e + 400.0 * (k + 1), len(p.s_mm))
+        for k, (p, e) in enumerate(zip(robot_paths, (250.5, 1300.25, -150.0), strict=True))
+    ]
+    paths = [replace(p, track_mm=r) for p, r in zip(robot_paths, ramps, strict=True)]
+    ctx.cell = SimpleNamespace(robot=SimpleNamespace(track=track))
+    plugin = {"fanuc": fanuc, "kuka": kuka, "abb": abb}[post]
+    prog = plugin.run(paths, plugin.params(), ctx)
+    if post == "fanuc":
+        lst, name, axis = parse_ls(prog.files[f"{prog.name}.LS"]), "{}", "E1"
+    elif post == "kuka":
+        files = prog.files
+        lst, name, axis = (
+            parse_krl(files[f"{prog.name}.src"], files[f"{prog.name}.dat"]),
+            "XP{}",
+            "E1",
+        )
+    else:
+        lst, name, axis = parse_rapid(prog.files[f"{prog.name}.mod"]), "p{}", "eax_a"
+    n = 1
+    for p, ramp in zip(paths, ramps, strict=True):
+        here = [name.format(i) for i in range(n, n + len(p.s_mm))]
+        n += len(p.s_mm)
+        got = np.array([lst.external[k][axis] for k in here])
+        np.testing.assert_allclose(got, ramp, atol=5e-4)
+        assert_poses_equal(np.array([lst.positions[k] for k in here]), p.poses, p.key)
+        assert np.ptp(got) > 300.0
+    for p, ramp in zip(paths, ramps, strict=True):
+        assert_poses_equal(prog.readback[p.key], p.poses, f"readback {p.key}")
+        np.testing.assert_allclose(prog.readback_track[p.key], ramp, atol=5e-4)
