@@ -14,7 +14,7 @@ robot:
     max_speed_mm_s: 1000
     zero_mm: 500                # at E1 = 500 mm the base stands at world_from_base
     coordinated: true           # integrated rail: P[] in world coordinates with E1
-    motion: stops               # stop-and-seal; coordinated motion is not planned
+    motion: stops               # stop-and-seal; continuous: the rail moves with the arm
     overlap_mm: 20              # bead overlap where two stretches join
     external_axis: 1            # E1
     plan_step_mm: 200           # rail positions tried by the plan
