@@ -14,8 +14,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from gluekit_plugins.checks.reach import ReachParams, plugin
+from pydantic import ValidationError
 
 from gluekit.api import StageError, TrackSpec
+from gluekit.layout import TrackModel
 from gluekit.trackplan import plan_continuous
 from tests.checks.test_reach_check import ctx_for, seam, whats
 
@@ -93,3 +95,22 @@ def test_an_uncoordinated_track_may_not_move_during_a_seam(rated) -> None:
     moving = replace(path, track_mm=np.linspace(1000.0, 2000.0, len(path.s_mm)))
     with pytest.raises(StageError, match="not coordinated"):
         plugin.run([moving], [], ReachParams(model=NAME), _ctx(loose))
+
+
+@pytest.mark.parametrize(
+    ("written", "motion"),
+    [
+        ({}, "continuous"),
+        ({"coordinated": False}, "stops"),
+        ({"coordinated": True, "motion": "stops"}, "stops"),
+    ],
+)
+def test_stop_and_seal_is_the_default_unless_the_track_is_coordinated(written, motion) -> None:
+    base = {"axis": [1, 0, 0], "range_mm": [0, 1000], "max_speed_mm_s": 500}
+    assert TrackModel.model_validate({**base, **written}).spec().motion == motion
+
+
+def test_continuous_motion_on_an_uncoordinated_track_is_refused() -> None:
+    base = {"axis": [1, 0, 0], "range_mm": [0, 1000], "max_speed_mm_s": 500}
+    with pytest.raises(ValidationError, match="needs a coordinated track"):
+        TrackModel.model_validate({**base, "coordinated": False, "motion": "continuous"})
