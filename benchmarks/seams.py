@@ -26,7 +26,12 @@ corner plugin's second look around what the first left uncovered (expecting the 
 seams, or the design seams placed by the true tracker frame), for the recall gained.
 Seams under 0.99 recall are named under each run.
 Measured 2026-12-16 (load 9-13 on 2 cores): ``--full-size fullsize-2400x8`` (39.9 M
-points) recall 1.000, RMS 0.0038, max 0.030 mm, no false length; ``--curvature
+points) recall 1.000, RMS 0.0038, max 0.030 mm, no false length. 2026-12-25 (load 5-18):
+``--full-size fullsize-6000x12 --cache DIR`` (57 M points, 0.91 GB PLY, 24 step seams) at
+the preset's density: recall 0.869, RMS 0.0060, p95 0.0118, max 0.033 mm, no false length,
+seen 0.998 — three seams lost whole (s04-left, s05-left, s06-right: 0.00) and s05-right
+at 0.85, so the 6 m row misses the recall target; 464 s user + 42 s sys CPU, 62 min wall
+(36 of them streaming the scan at nice 10), 7.4 GB peak RSS; ``--curvature
 --paper 0`` RMS 0.0044-0.0061 mm on R 1.2-3 m without fillets (flat 0.0068) after the
 skin-curvature correction (0.0049-0.0064 before); ``--ghosts --paper 0`` recall ≥ 0.995
 up to 15 % ghosts, RMS ≤ 0.006 mm without mixed points, ≤ 0.017 mm with.
