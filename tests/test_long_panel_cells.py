@@ -33,7 +33,7 @@ from tests.test_end_to_end import densify
 REPO = Path(__file__).resolve().parents[1]
 CELLS = REPO / "recipes" / "cells"
 SINGLE, STATIONS, TRACK = "fanuc-m900ia", "fanuc-m900ia-stations", "fanuc-m900ia-track"
-MOVING = "fanuc-m900ia-track-moving"
+MOVING, SLOW = "fanuc-m900ia-track-moving", "fanuc-m900ia-track-slow"
 LENGTH_MM = 2000.0
 STEP_MM = 0.02  # truth densified this finely
 
@@ -53,8 +53,9 @@ def planned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     write_ply(scans / "panel.ply", scan.points)
     out = tmp_path_factory.mktemp("long-out")
     cells = [CELLS / f"{c}.yaml" for c in (SINGLE, STATIONS, TRACK)]
-    moving = _moving_cell(tmp_path_factory.mktemp("long-cells") / f"{MOVING}.yaml")
-    cells.append(moving)
+    folder = tmp_path_factory.mktemp("long-cells")
+    moving = _moving_cell(folder / f"{MOVING}.yaml")
+    cells += [moving, _moving_cell(folder / f"{SLOW}.yaml", SLOW, max_speed_mm_s=1.0)]
     # the Z recipe without its nominal layout: that is the sample z-flat's design, not this panel's
     data = yaml.safe_load((REPO / "recipes" / "z-stringer.yaml").read_text())
     data.pop("nominal", None)
@@ -65,11 +66,11 @@ def planned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     return out, {"truth": scan.truth, "dirs": results, "moving_cell": moving}
 
 
-def _moving_cell(path: Path) -> Path:
+def _moving_cell(path: Path, name: str = MOVING, **track: float) -> Path:
     """The track cell with the rail coordinated with the arm during each seam."""
     data = yaml.safe_load((CELLS / f"{TRACK}.yaml").read_text())
-    data["name"] = MOVING
-    data["robot"]["track"]["motion"] = "continuous"
+    data["name"] = name
+    data["robot"]["track"].update(motion="continuous", **track)
     data["calibration"] = {k: str((CELLS / v).resolve()) for k, v in data["calibration"].items()}
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
@@ -222,3 +223,22 @@ def test_the_coordinated_track_seals_each_seam_in_one_piece_with_e1_moving(plann
         moving = dist > 0.01
         rate = np.abs(step[moving]) * v[moving] / dist[moving]
         assert rate.max() <= track.max_speed_mm_s + 1e-6, (k, rate.max())
+
+
+def test_a_rail_too_slow_to_follow_the_gun_falls_back_to_stop_and_seal(planned) -> None:
+    """At 1 mm/s no rail curve keeps up with the gun: each seam is sealed stop-and-seal, with
+    a warning, and the program is the stop-and-seal cell's, line for line (its header's
+    creation time aside)."""
+    r = result(planned, SLOW)
+    assert r["status"] == "released", r["reasons"]
+    warned = [
+        m["text"] for m in r["messages"] if "cannot be sealed with the track moving" in m["text"]
+    ]
+    assert len(warned) == len(planned[1]["truth"]["seams"]), warned
+    assert all("top speed is 1 mm/s" in w for w in warned)
+
+    def lines(cell: str) -> list[str]:
+        text = (planned[1]["dirs"][cell] / "programs" / "PANEL.LS").read_bytes().decode()
+        return [ln for ln in text.splitlines() if not ln.startswith(("CREATE", "MODIFIED"))]
+
+    assert lines(SLOW) == lines(TRACK)
