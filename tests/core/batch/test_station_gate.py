@@ -22,7 +22,7 @@ from gluekit.types import CheckReport, Program
 
 from .conftest import read_result, stepped_scan, write_cell, write_recipe
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 
 
 def _station_file(tmp_path: Path, name: str, shift_y_mm: float) -> Path:
