@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from gluekit_plugins.checks.reach import ReachParams, plugin
 from pydantic import ValidationError
-from tests.checks.test_reach_check import ctx_for, seam, whats
+from tests.plugins.checks.test_reach_check import ctx_for, seam, whats
 
 from gluekit.api import StageError, TrackSpec
 from gluekit.layout import TrackModel
