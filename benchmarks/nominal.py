@@ -53,9 +53,8 @@ from gluekit_plugins.nominal.layout import NominalParams
 from gluekit_plugins.nominal.layout import plugin as nominal
 from gluekit_plugins.nominal.layout import symmetry as seams_symmetry
 from gluekit_plugins.sim import PanelSpec, ScannerSpec, SkinSpec, StringerSpec, simulate_panel
-from gluekit_plugins.sim.geometry import PanelShape, stringer_centres
+from gluekit_plugins.sim.geometry import PanelShape, outline_of, stringer_centres
 from gluekit_plugins.sim.nominal import design_spec, nominal_seams
-from gluekit_plugins.sim.profiles import make_outline
 from scipy.spatial import cKDTree
 
 from gluekit.api import RunContext, apply_transform
@@ -168,17 +167,7 @@ def design_normals(spec: PanelSpec) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     for c in nominal_seams(spec):
         i = int(c.stringer[1:])
         s = design.stringers[i]
-        o = make_outline(
-            s.profile,
-            s.thickness_mm,
-            s.web_height_mm,
-            s.foot_width_mm,
-            s.top_flange_mm,
-            s.heel_mm,
-            s.crown_width_mm,
-            s.wall_angle_deg,
-            s.mirror,
-        )
+        o = outline_of(s, fillets=False)
         face = o.vw[1] - o.vw[0] if c.side == "left" else o.vw[-2] - o.vw[-1]
         nv = np.array([face[1], -face[0]]) / np.linalg.norm(face)
         nv = nv if (nv[0] > 0) == (c.side == "left") else -nv
@@ -223,17 +212,7 @@ def whole_panel_symmetric(spec: PanelSpec) -> bool:
     built = [i for i, s in enumerate(spec.stringers) if s.present]
 
     def outline(s: StringerSpec, mirror: bool) -> np.ndarray:
-        o = make_outline(
-            s.profile,
-            s.thickness_mm,
-            s.web_height_mm,
-            s.foot_width_mm,
-            s.top_flange_mm,
-            s.heel_mm,
-            s.crown_width_mm,
-            s.wall_angle_deg,
-            mirror,
-        )
+        o = outline_of(s, mirror=mirror, fillets=False)
         return o.vw
 
     def same(a: np.ndarray, b: np.ndarray) -> bool:

@@ -69,7 +69,7 @@ class PanelShape:
         skin = spec.skin
         self.length = skin.length_mm
         self.centres = stringer_centres(spec)
-        self.outlines = tuple(_outline_of(s) for s in spec.stringers)
+        self.outlines = tuple(outline_of(s) for s in spec.stringers)
         self.y_lo = float(np.min(self.centres) - skin.margin_mm)
         self.y_hi = float(np.max(self.centres) + skin.margin_mm)
         self.width = self.y_hi - self.y_lo
@@ -162,7 +162,10 @@ def stringer_centres(spec: PanelSpec) -> FloatArray:
     )
 
 
-def _outline_of(s: StringerSpec) -> Outline:
+def outline_of(s: StringerSpec, *, mirror: bool | None = None, fillets: bool = True) -> Outline:
+    """The cross-section outline of stringer ``s`` (mm, profile plane); ``mirror``
+    overrides the spec's, ``fillets=False`` leaves the sealant fillets out (the design's
+    sharp corners)."""
     return make_outline(
         s.profile,
         s.thickness_mm,
@@ -172,8 +175,8 @@ def _outline_of(s: StringerSpec) -> Outline:
         s.heel_mm,
         s.crown_width_mm,
         s.wall_angle_deg,
-        s.mirror,
-        s.fillet_radius_mm,
+        s.mirror if mirror is None else mirror,
+        s.fillet_radius_mm if fillets else 0.0,
     )
 
 

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from gluekit_plugins.checks.reach import ReachParams, plugin
 from pydantic import ValidationError
-from tests.plugins.checks.test_reach_check import ctx_for, seam, whats
 
 from gluekit.api import StageError, TrackSpec
 from gluekit.layout import TrackModel
 from gluekit.trackplan import plan_continuous
+from tests.plugins.checks.test_reach_check import ctx_for, seam, whats
 
 NAME = "fanuc_m900ia_260l"
 TRACK = TrackSpec(
