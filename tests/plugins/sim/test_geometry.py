@@ -6,25 +6,13 @@ import numpy as np
 import open3d as o3d
 import pytest
 from gluekit_plugins.sim import PanelSpec, SkinSpec, StringerSpec
-from gluekit_plugins.sim.geometry import build_panel
-from gluekit_plugins.sim.profiles import PROFILES, make_outline
+from gluekit_plugins.sim.geometry import build_panel, outline_of
+from gluekit_plugins.sim.profiles import PROFILES
 from gluekit_plugins.sim.scanner import make_scene
 
 
 def _outline(profile: str, **kw: float) -> object:
-    s = StringerSpec(profile=profile, **kw)  # type: ignore[arg-type]
-    return make_outline(
-        s.profile,
-        s.thickness_mm,
-        s.web_height_mm,
-        s.foot_width_mm,
-        s.top_flange_mm,
-        s.heel_mm,
-        s.crown_width_mm,
-        s.wall_angle_deg,
-        s.mirror,
-        s.fillet_radius_mm,
-    )
+    return outline_of(StringerSpec(profile=profile, **kw))  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("profile", PROFILES)
