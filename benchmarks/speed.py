@@ -70,6 +70,7 @@ from gluekit.api import Cloud, RunContext
 
 REPO = Path(__file__).resolve().parents[1]
 CELL = REPO / "recipes" / "cells" / "fanuc-m900ia.yaml"
+_cell = CELL  # --cell (e.g. the track cell, which can seal a full-size panel)
 
 
 def make_scan(points: float, folder: Path) -> tuple[Path, int]:
@@ -162,7 +163,7 @@ def timed_run(scan: Path, recipe: Path, out: Path, timeout: float, one_core: boo
         "--recipe",
         str(recipe),
         "--cell",
-        str(CELL),
+        str(_cell),
         "-o",
         str(out),
     ]
@@ -343,7 +344,17 @@ def main() -> None:
     ap.add_argument(
         "--one-core", action="store_true", help="also run pinned to one core: the speed-up"
     )
+    ap.add_argument(
+        "--cell",
+        type=Path,
+        default=CELL,
+        help="the cell to plan for (default the fixed FANUC cell; "
+        "recipes/cells/fanuc-m900ia-track.yaml seals a full-size panel)",
+    )
     args = ap.parse_args()
+    global _cell
+    _cell = args.cell
+    print(f"cell: {_cell.relative_to(REPO) if _cell.is_relative_to(REPO) else _cell}")
     if args.full_size:
         with tempfile.TemporaryDirectory() as tmp:
             sizes = [float(v) for v in args.sizes.split(",")]
