@@ -43,6 +43,15 @@ WIDTH_PERCENTILE = 90.0
 # ... or this share of them, the others dropped (``_line_fragment``)
 THIN_SHARE = 0.75
 BOW_BIN_MM = 10.0
+# a component that is not one thin line is split into the lines it holds (``_split_lines``):
+# its cells' lateral offsets from its main axis, in bins this wide, ...
+SPLIT_BIN_MM = 1.0
+# ... hold a line where a bin has at least this share of the fullest bin's cells (a
+# bridge across, such as a foot line along the skin's cut end that joins neighbouring
+# seams at a panel end, adds about one cell per bin; a seam along the axis, hundreds)
+SPLIT_DENSE_SHARE = 0.02
+# ... and dense bins this many bins apart or less are one line (a bowed seam spreads)
+SPLIT_JOIN_BINS = 2
 # fragments link into one chain when they run within this angle ...
 LINK_ANGLE_DEG = 10.0
 # ... and their facing ends (END_SPAN_MM of each) lie on one line, within
@@ -265,6 +274,40 @@ def fragments(
     for grp in np.split(order, splits):
         uv = (cells[grp] + 0.5) * cell_mm + base
         frag = _line_fragment(uv, min_length_mm, max_width_mm)
+        if frag is not None:
+            out.append(frag)
+        else:
+            out += _split_lines(uv, min_length_mm, max_width_mm)
+    return out
+
+
+def _split_lines(uv: FloatArray, min_length_mm: float, max_width_mm: float) -> list[Fragment]:
+    """The thin lines along its main axis in a component of cells uv (M, 2) mm that is
+    not one (``_line_fragment`` refused it): groups of cells whose lateral offsets fill
+    dense ``SPLIT_BIN_MM`` bins, each a fragment if ``_line_fragment`` takes it.
+
+    Why: one bridge of foot cells across the seams (a foot line along the skin's cut
+    end, 6 m x 12 stringer panel) joins two neighbouring seams into one component over
+    their whole length, which is no thin line, and both seams vanished. A blob (its
+    offsets dense over a wide range) stays refused."""
+    if len(uv) < MIN_FRAGMENT_CELLS:
+        return []
+    centre = uv.mean(0)
+    d = np.linalg.svd(uv - centre, full_matrices=False)[2][0]
+    perp = (uv - centre) @ np.array([-d[1], d[0]])
+    bins = np.floor((perp - perp.min()) / SPLIT_BIN_MM).astype(np.int64)
+    counts = np.bincount(bins)
+    dense = np.flatnonzero(counts >= max(MIN_FRAGMENT_CELLS, SPLIT_DENSE_SHARE * counts.max()))
+    if len(dense) == 0:
+        return []
+    # runs of dense bins, gaps of up to SPLIT_JOIN_BINS bins within a run
+    breaks = np.flatnonzero(np.diff(dense) > SPLIT_JOIN_BINS)
+    out = []
+    for lo, hi in zip(np.r_[dense[0], dense[breaks + 1]], np.r_[dense[breaks], dense[-1]]):
+        sel = (bins >= lo) & (bins <= hi)
+        if np.count_nonzero(sel) == len(uv):
+            continue  # one run over every cell: this component is no set of lines
+        frag = _line_fragment(uv[sel], min_length_mm, max_width_mm)
         if frag is not None:
             out.append(frag)
     return out

@@ -130,3 +130,33 @@ def test_chains_near_each_other_fit_in_one_group():
     assert sorted(len(p) for p in parts) == [1000, 1000]
     together = [set(np.unique(chain[p])) for p in parts]
     assert {0, 1} in together
+
+
+def _cells(uv: np.ndarray) -> np.ndarray:
+    """(M, 2) raster cell indices of 1 mm cells under the points uv (M, 2) mm."""
+    return np.unique(np.floor(uv).astype(np.int64), axis=0)
+
+
+def test_two_seams_bridged_at_one_end_stay_two_fragments():
+    # fullsize-6000x12: a foot line along the skin's cut end joined neighbouring seams
+    # 114 and 137 mm apart into one component over 6 m, no thin line: all of both
+    # seams' foot cells were dropped (recall 0.87, three seams not found at all)
+    u = np.arange(0.0, 800.0, 0.5)
+    bow = 2.0 * np.sin(np.pi * u / 800.0)  # a seam bowed 2 mm spreads over bins
+    a = np.c_[u, 100.0 + bow]
+    b = np.c_[u, 220.0 - bow]
+    v = np.arange(100.0, 220.0, 0.5)
+    bridge = np.c_[np.full(len(v), 799.0), v]  # across, at the panel's end
+    cells = _cells(np.concatenate([a, b, bridge]))
+    frags = _chains.fragments(cells, np.zeros(2), 1.0, 10.0, 1.5)
+    assert len(frags) == 2
+    for frag, line in zip(sorted(frags, key=lambda f: f.centre[1]), (a, b), strict=True):
+        assert frag.hi_mm - frag.lo_mm > 780.0  # the whole seam
+        assert np.max(dist_to_polyline(np.c_[frag.uv, np.zeros(len(frag.uv))],
+                                       np.c_[line, np.zeros(len(line))])) < 1.5  # fmt: skip
+
+
+def test_a_blob_of_foot_cells_stays_refused():
+    # a wide patch of cells in the foot band's height (a sloped surface) is no seam
+    g = np.stack(np.meshgrid(np.arange(0.0, 200.0), np.arange(0.0, 40.0)), -1).reshape(-1, 2)
+    assert _chains.fragments(g.astype(np.int64), np.zeros(2), 1.0, 10.0, 1.5) == []
