@@ -302,8 +302,9 @@ def _split_lines(uv: FloatArray, min_length_mm: float, max_width_mm: float) -> l
         return []
     # runs of dense bins, gaps of up to SPLIT_JOIN_BINS bins within a run
     breaks = np.flatnonzero(np.diff(dense) > SPLIT_JOIN_BINS)
+    starts, ends = np.r_[dense[0], dense[breaks + 1]], np.r_[dense[breaks], dense[-1]]
     out = []
-    for lo, hi in zip(np.r_[dense[0], dense[breaks + 1]], np.r_[dense[breaks], dense[-1]]):
+    for lo, hi in zip(starts, ends, strict=True):
         sel = (bins >= lo) & (bins <= hi)
         if np.count_nonzero(sel) == len(uv):
             continue  # one run over every cell: this component is no set of lines
