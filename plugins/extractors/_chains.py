@@ -46,10 +46,13 @@ BOW_BIN_MM = 10.0
 # a component that is not one thin line is split into the lines it holds (``_split_lines``):
 # its cells' lateral offsets from its main axis, in bins this wide, ...
 SPLIT_BIN_MM = 1.0
-# ... hold a line where a bin has at least this share of the fullest bin's cells (a
-# bridge across, such as a foot line along the skin's cut end that joins neighbouring
-# seams at a panel end, adds about one cell per bin; a seam along the axis, hundreds)
-SPLIT_DENSE_SHARE = 0.02
+# ... hold a line where a bin has at least this many cells: a line along the axis
+# 12 mm or longer does; a bridge across it (such as a foot line along the skin's cut
+# end, joining neighbouring seams at a panel end), one or two cells wide and more than
+# ~10° (LINK_ANGLE_DEG) off the axis, leaves fewer. A count, not a share of the
+# fullest bin: that would grow with the seams' length and drop short pieces beside a
+# long seam on long panels
+SPLIT_MIN_CELLS = 12
 # ... and dense bins this many bins apart or less are one line (a bowed seam spreads)
 SPLIT_JOIN_BINS = 2
 # fragments link into one chain when they run within this angle ...
@@ -297,7 +300,7 @@ def _split_lines(uv: FloatArray, min_length_mm: float, max_width_mm: float) -> l
     perp = (uv - centre) @ np.array([-d[1], d[0]])
     bins = np.floor((perp - perp.min()) / SPLIT_BIN_MM).astype(np.int64)
     counts = np.bincount(bins)
-    dense = np.flatnonzero(counts >= max(MIN_FRAGMENT_CELLS, SPLIT_DENSE_SHARE * counts.max()))
+    dense = np.flatnonzero(counts >= SPLIT_MIN_CELLS)
     if len(dense) == 0:
         return []
     # runs of dense bins, gaps of up to SPLIT_JOIN_BINS bins within a run
