@@ -3,7 +3,8 @@
 1. Skin model (``_skin``): the panel's principal plane and a lower-envelope height
    field, so any scan orientation, curvature, sag or twist is handled.
 2. Coarse detection (``_chains``): wall-foot points just above the skin, rasterised,
-   linked into thin fragments and chained across gaps. Measured from the skin, the
+   linked into thin fragments (a component bridged across seams split into its lines)
+   and chained across gaps. Measured from the skin, the
    band never holds a stringer's internal (flange-to-web) corners.
 3. Fine location (``_locate``, ``_sections``): cross-section ``Stations``
    (``_stations``) every ``step_mm``; per station the skin and the wall are fitted
