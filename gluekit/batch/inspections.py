@@ -18,7 +18,11 @@ writes ``inspection.json``, ``inspection.html`` and ``rework/`` next to its plan
 one ledger run (kind ``inspect``) per (after-scan, plan): ``rel_path``/``scan_id``
 are the after-scan's, ``plan_sha256`` the plan result.json's, ``flow_factor`` the
 suggested flow correction of the plan's cell. Statuses ``pass``, ``rework``,
-``failed``; the batch exits 0 only when every row is ``released`` or ``pass``.
+``failed``; the batch exits 0 only when every row is ``released`` or ``pass``. Two
+after-scans of one plan in one batch (a sidecar and a name, say) would write the same
+``inspection.json``: the first (in path order) is inspected, the other fails naming both,
+so no inspection is overwritten within a batch; a later batch's inspection of the same
+plan replaces it on disk (the ledger keeps every run).
 
 Resume: an inspection is unchanged when its inspection.json and every output it
 lists are on disk and were made from the same after-scan (sha256), the same plan
@@ -207,6 +211,7 @@ def run_inspections(
     """Inspect the batch's after-scans (after its plans); record and list every row."""
     known = run._ledger_call(run.ledger.known_ids) or {}
     tasks, started = [], {}
+    claimed: dict[str, str] = {}  # plan result.json → the after-scan (rel) inspecting it
     for item in items:
         task = InspectTask(
             rel=item.rel,
@@ -225,6 +230,12 @@ def run_inspections(
         if not plans:
             _missing(run, task, item, pid)
             continue
+        taken = next((p for p in plans if str(p) in claimed), None)
+        if taken is not None:
+            why = _claimed(item, claimed[str(taken)], taken)
+            _failed(run, item, failure_row(task, why, str(taken)))
+            continue
+        claimed.update((str(p), item.rel) for p in plans)
         todo = []
         for plan in plans:
             old = _unchanged(run, task, plan)
@@ -247,6 +258,16 @@ def run_inspections(
             row = {**row, "rel": task.rel, "resumed": False}
             run._record(task.rel, row, started[task.rel])
             run._row(row)
+
+
+def _claimed(item: BatchItem, other: str, plan: Path) -> str:
+    """Why a second after-scan of one plan in one batch is not inspected."""
+    return (
+        f"{other} and {item.rel} are both after-scans of the plan {plan}: a plan has one "
+        f"inspection.json, so only {other} was inspected in this batch; keep one "
+        f"after-scan per panel in the folder (the latest), or inspect the other in the "
+        f"next batch"
+    )
 
 
 def _missing(run: BatchRun, task: InspectTask, item: BatchItem, pid: str | None) -> None:

@@ -192,6 +192,30 @@ def test_a_sidecar_pairs_an_after_scan_over_the_name_and_a_bad_one_fails_alone(
     assert ledger["sealed/ghost-after.ply"]["status"] == "rework"
 
 
+def test_two_after_scans_of_one_plan_overwrite_nothing(pair: Pair, tmp_path: Path) -> None:
+    """One inspected (the first in path order), the other failed naming both; a rerun
+    resumes the first and refuses the second again: its inspection.json stays the first's."""
+    scans, out = tmp_path / "scans", tmp_path / "out"
+    scans.mkdir()
+    shutil.copy(pair.before, scans / "pair.ply")
+    shutil.copy(pair.after, scans / "pair-after.ply")  # paired by its name
+    shutil.copy(pair.after, scans / "rescan.ply")  # paired by its sidecar, with the same plan
+    (scans / "rescan.gluekit.yaml").write_text("gluekit: 1\ninspect: {plan_of: pair}\n")
+
+    for rerun in (False, True):
+        summary = _batch(scans, out)
+        rows = _by_scan(summary)
+        first, second = rows[("pair-after", "fanuc-m900ia")], rows[("rescan", "")]
+        assert first["status"] == "rework" and first.get("resumed", False) == rerun
+        assert second["status"] == "failed" and second["kind"] == "inspect"
+        why = second["reasons"][0]
+        assert "pair-after.ply and rescan.ply are both after-scans" in why
+        assert str(out / "pair" / "result.json") in why
+        insp = json.loads((out / "pair" / "inspection.json").read_text())
+        assert insp["after_scan"]["path"].endswith("/pair-after.ply")
+        assert summary.counts.get("failed") == 1
+
+
 def _touch(path: Path, text: str = "") -> None:
     """A file: a sidecar's text, or an empty stand-in for a scan (planning never reads it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
