@@ -343,7 +343,7 @@ def _clock(stages: dict[str, list[float]]) -> None:
 
 def speed_child(folder: Path) -> None:
     """In a fresh process: inspect the big pair with the stage clocks; JSON on stdout."""
-    from gluekit_plugins.inspect.bead_profile import cores
+    from gluekit.api import usable_cores
 
     stages: dict[str, list[float]] = {}
     _clock(stages)
@@ -357,7 +357,7 @@ def speed_child(folder: Path) -> None:
     before = (result.get("before_scan") or {}).get("points", 0)
     print(json.dumps({"stages": stages, "wall": wall, "cpu": cpu, "status": result["status"],
                       "seams": len(result["seams"]), "after": after, "before": before,
-                      "cores": cores()}))  # fmt: skip
+                      "cores": usable_cores()}))  # fmt: skip
 
 
 def _uptime() -> str:

@@ -6,6 +6,7 @@ Plugins import nothing else from gluekit, so the core can change inside.
 from gluekit import htmlkit
 from gluekit.atomic import open_atomic, write_bytes, write_text
 from gluekit.calibration import calibration_transform, fixture_placement, read_placement_file
+from gluekit.cores import usable_cores
 from gluekit.errors import InputError, PluginError, RecipeError, StageError
 from gluekit.geometry.grid import column_max, column_min, group_means, voxel_firsts, voxel_groups
 from gluekit.geometry.rotations import (
@@ -122,6 +123,7 @@ __all__ = [
     "rotation_from_abb_quaternion",
     "rotation_from_fanuc_wpr_deg",
     "rotation_from_kuka_abc_deg",
+    "usable_cores",
     "voxel_firsts",
     "voxel_groups",
     "write_bytes",

@@ -20,7 +20,6 @@ thread; otherwise, and if the child fails, the groups are fitted one after anoth
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -31,6 +30,8 @@ from gluekit_plugins.extractors._sections import REACH_MM
 from gluekit_plugins.extractors._stations import Stations
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
+
+from gluekit.api import usable_cores
 
 Idx = NDArray[np.int64]
 
@@ -45,12 +46,8 @@ MIN_SPLIT_STATIONS = 4000
 def workers() -> int:
     """Processes for the fits: the cores this process may use (at most 2 are used), 1
     where forking is not safe (module docstring)."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        cores = os.cpu_count() or 1
     safe = "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
-    return max(1, min(2, cores)) if safe and threading.active_count() == 1 else 1
+    return min(2, usable_cores()) if safe and threading.active_count() == 1 else 1
 
 
 def groups(stations: Stations, n: int) -> list[Idx]:

@@ -20,7 +20,6 @@ time (``benchmarks/inspection.py --speed``: where the time goes).
 
 from __future__ import annotations
 
-import os
 import time
 from concurrent.futures import Executor, ThreadPoolExecutor
 from contextlib import nullcontext
@@ -46,6 +45,7 @@ from gluekit.api import (
     SeamInspection,
     StageError,
     apply_transform,
+    usable_cores,
 )
 
 #: A station is seen when the after-scan covers half of its section this near the corner.
@@ -203,20 +203,12 @@ def _seam(
     return seam, holes
 
 
-def cores() -> int:
-    """The CPU cores this process may run on."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
-
-
 def run(job: InspectionJob, params: BeadProfileParams, ctx: RunContext) -> Inspection:
     """Register, measure and judge every planned seam of ``job`` (see the module docstring)."""
     label = str(ctx.scan_path) if ctx.scan_path else "after-scan"
     if not job.curves:
         raise StageError(f"{label}: the plan has no seams to inspect")
-    n = cores()
+    n = usable_cores()
     with ThreadPoolExecutor(n) if n > 1 else nullcontext() as pool:
         return _run(job, params, ctx, label, pool)
 
