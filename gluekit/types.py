@@ -24,6 +24,12 @@ FloatArray = NDArray[np.float64]
 SeamKind = Literal["web", "step"]
 
 
+def _check_kind(kind: object, where: str) -> None:
+    """ValueError unless ``kind`` is a ``SeamKind`` (or None: not known)."""
+    if kind not in (None, "web", "step"):
+        raise ValueError(f"{where}: kind {kind!r}; expected web or step")
+
+
 def frozen_array(value: Any, shape: tuple[int | None, ...], name: str) -> FloatArray:
     """Return ``value`` as a read-only float64 array, checking its shape.
 
@@ -135,8 +141,7 @@ class SeamPoints:
     def __post_init__(self) -> None:
         pts = frozen_array(self.points, (None, 3), f"SeamPoints[{self.id}].points")
         n = pts.shape[0]
-        if self.kind not in (None, "web", "step"):
-            raise ValueError(f"NominalSeam[{self.id}]: kind {self.kind!r}; expected web or step")
+        _check_kind(self.kind, f"SeamPoints[{self.id}]")
         object.__setattr__(self, "points", pts)
         for name in ("skin_normals", "wall_normals"):
             arr = frozen_array(getattr(self, name), (None, 3), f"SeamPoints[{self.id}].{name}")
@@ -598,8 +603,7 @@ class NominalSeam:
         if pts.shape[0] < 2:
             raise ValueError(f"NominalSeam[{self.id}]: expected at least 2 points")
         n = pts.shape[0]
-        if self.kind not in (None, "web", "step"):
-            raise ValueError(f"NominalSeam[{self.id}]: kind {self.kind!r}; expected web or step")
+        _check_kind(self.kind, f"NominalSeam[{self.id}]")
         object.__setattr__(self, "points", pts)
         for name in ("skin_normals", "wall_normals"):
             arr = _optional(getattr(self, name), (None, 3), f"NominalSeam[{self.id}].{name}", n)
