@@ -14,6 +14,7 @@ from pydantic import ValidationError
 
 from gluekit.errors import InputError, Problem, RecipeError
 from gluekit.files import sha256_file
+from gluekit.geometry.grid import column_max, column_min
 from gluekit.pipeline import METRE_SUSPECT_EXTENT_MM, _loader_for
 from gluekit.plugin import Message, RunContext
 from gluekit.recipe import Cell, Recipe, StageSpec, load_cell, load_recipe
@@ -171,9 +172,8 @@ def load_scan(path: Path, units: str, recipe: Recipe, registry: Registry, ctx: R
 
 def check_units(after: Cloud, curves: list[Curve], path: Path, units: str) -> None:
     """InputError when the after-scan's size says its unit is not the one declared."""
-    # per column: an axis-0 reduction of (N, 3) points is ~8× slower (0.4 s on 5 M points)
     pts = after.points
-    extent = float(np.linalg.norm([np.ptp(pts[:, k]) for k in range(3)])) if len(after) else 0.0
+    extent = float(np.linalg.norm(column_max(pts) - column_min(pts))) if len(after) else 0.0
     corners = np.concatenate([c.control_points for c in curves])
     seams = float(np.linalg.norm(np.ptp(corners, axis=0)))
     if units == "mm" and extent < METRE_SUSPECT_EXTENT_MM <= seams:
