@@ -200,7 +200,8 @@ def fixture_placement(
     if word == "auto":
         return None, "auto", ""
     if cell is not None:
-        return check_rigid(np.asarray(cell, dtype=float), "tracker_from_part", 1e-5), "cell", ""
+        rigid = check_rigid(np.asarray(cell, dtype=float), "tracker_from_part", PLACEMENT_RIGID_TOL)
+        return rigid, "cell", ""
     if word == "cell":
         why = (
             "nominal.tracker_from_part is `cell`, but the cell gives no "

@@ -135,9 +135,9 @@ def _from_sidecar(scan: Path, folder: Path, path: Path, suffix: str | None) -> B
         return BatchItem(scan, None, why, rel)
     if side.plan_of is None:
         return BatchItem(scan, side.recipe, "", rel, pointer=True, cells=side.cells)
-    why = _plan_of_problem(side, side.plan_of, scan, folder)
-    return BatchItem(scan, rel=rel, skip_reason=why, before=_panel_rel(side.plan_of, folder),
-                     paired_by=str(path))  # fmt: skip
+    panel = _panel_rel(side.plan_of, folder)
+    why = _plan_of_problem(side, panel, scan, folder)
+    return BatchItem(scan, rel=rel, skip_reason=why, before=panel, paired_by=str(path))
 
 
 def bare_rel(rel: str) -> str:
@@ -155,12 +155,13 @@ def _panel_rel(plan_of: Path, folder: Path) -> str:
     return bare_rel(rel.as_posix())
 
 
-def _plan_of_problem(side: Sidecar, plan_of: Path, scan: Path, folder: Path) -> str:
-    """Why a sidecar's ``plan_of`` cannot be paired with, or ""."""
+def _plan_of_problem(side: Sidecar, panel: str, scan: Path, folder: Path) -> str:
+    """Why a sidecar's ``plan_of`` (``panel``: its ``_panel_rel``) cannot be paired with,
+    or ""."""
     where = f"bad sidecar: {side.path}: inspect.plan_of"
-    if not _panel_rel(plan_of, folder):
-        return f"{where}: {plan_of} lies outside the batch folder {folder}"
-    if _panel_rel(plan_of, folder) == bare_rel(scan.relative_to(folder).as_posix()):
+    if not panel:
+        return f"{where}: {side.plan_of} lies outside the batch folder {folder}"
+    if panel == bare_rel(scan.relative_to(folder).as_posix()):
         return f"{where}: names this after-scan itself, not the panel's bare scan"
     return ""
 

@@ -107,13 +107,11 @@ def _gather(
     # within the window of its estimate (bounds per station and face)
     own_skin = np.where(skin[station], ca["x_skin"], ca["x_wall"])
     close = np.abs(own_skin - at[station]) <= INWARD_MM + OUTWARD_MM + 1.0
+    near = np.zeros(len(station), bool)
     for face, on in (("x_skin", skin), ("x_wall", ~skin)):
         lo, hi = _window(at, on, max(INWARD_MM, OUTWARD_MM))
         x = ca[face]
-        if face == "x_skin":
-            near = (x >= lo[station]) & (x <= hi[station])
-        else:
-            near |= (x >= lo[station]) & (x <= hi[station])
+        near |= (x >= lo[station]) & (x <= hi[station])
     close &= near
     ca = {k: v[close] for k, v in ca.items()}
     station = ca["station"]

@@ -257,8 +257,9 @@ def _module(paths: list[ToolPath], prm: AbbParams, ctx: RunContext) -> tuple[str
     wobj_from_robot = np.linalg.inv(_robot_from_wobj(prm))
     decl = _declarations(paths, prm, ctx)
     io = dispenser_io(paths)
-    body = [f"    SetDO {prm.gun_do}, 0;", f"    SetDO {prm.ready_request_do}, 1;"] if io else []
+    body = []
     if io:
+        body += [f"    SetDO {prm.gun_do}, 0;", f"    SetDO {prm.ready_request_do}, 1;"]
         body.append(f"    WaitDI {prm.ready_di}, 1;")
     state = "\\Off" if prm.conf_off else "\\On"
     if prm.conf_off:

@@ -126,6 +126,7 @@ def design_deviation_charts(
     Returns (charts, ids of the design seams with nothing found on them: no chart).
     """
     charts, empty = [], []
+    lim = max_deviation_mm if max_deviation_mm and math.isfinite(max_deviation_mm) else None
     for seam in design:
         order = np.argsort(seam.s_mm, kind="stable")
         s, d = seam.s_mm[order], seam.deviation_mm[order]
@@ -133,7 +134,6 @@ def design_deviation_charts(
             empty.append(seam.id)
             continue
         seam = DesignSeam(seam.id, seam.points[order], s, d, seam.verdict)
-        lim = max_deviation_mm if max_deviation_mm and math.isfinite(max_deviation_mm) else None
         (y0, y1), notes = _y_range(float(np.nanmax(d)), lim, DESIGN_TOL_DRAW_FACTOR)
         bands = [
             Band(a, b, f"not found, s = {a:.0f}–{b:.0f} mm", "uncovered")
