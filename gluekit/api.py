@@ -9,6 +9,7 @@ from gluekit.calibration import calibration_transform, fixture_placement, read_p
 from gluekit.cores import usable_cores
 from gluekit.errors import InputError, PluginError, RecipeError, StageError
 from gluekit.geometry.grid import column_max, column_min, group_means, voxel_firsts, voxel_groups
+from gluekit.geometry.polyline import arc_length_mm, resample_even
 from gluekit.geometry.rotations import (
     abb_quaternion_from_rotation,
     fanuc_wpr_deg_from_rotation,
@@ -100,6 +101,7 @@ __all__ = [
     "TrackSpec",
     "abb_quaternion_from_rotation",
     "apply_transform",
+    "arc_length_mm",
     "bead_indices",
     "calibration_transform",
     "check_rigid",
@@ -118,6 +120,7 @@ __all__ = [
     "open_atomic",
     "part_span",
     "read_placement_file",
+    "resample_even",
     "rotation_about",
     "rotation_angle_deg",
     "rotation_from_abb_quaternion",

@@ -2,7 +2,7 @@
 
 No scan exists when the program is planned, so the panel is what the design says of
 it: the skin through the design seams (which lie on it) with its normals
-(``scanpath_plan._Skin``), and over the design's footprint — the design seams' extent
+(``scanpath_plan.DesignSkin``), and over the design's footprint — the design seams' extent
 on the skin, ``KEEP_OUT_MARGIN_MM`` beyond the outermost — a keep-out layer
 ``keep_out_mm`` thick (the tallest stringer, clamps: the cell's ``scanner.keep_out_mm``).
 The scanner is its housing, the box ``body_mm`` in the scanner frame (origin at the
@@ -25,8 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from gluekit.geometry.polyline import resample_even
 from gluekit.scanpath_model import ScannerBlock
-from gluekit.scanpath_plan import _resample, _Skin
+from gluekit.scanpath_plan import DesignSkin
 from gluekit.types import NominalLayout
 
 #: The keep-out layer runs this far beyond the outermost design seams, mm.
@@ -53,10 +54,10 @@ class PanelEnvelope:
     """The design's skin and keep-out layer: height of any point above them (mm)."""
 
     def __init__(self, layout: NominalLayout, keep_out_mm: float) -> None:
-        skin = _Skin(layout)
+        skin = DesignSkin(layout)
         pts, nrm = [], []
         for seam in layout.seams:
-            p = _resample(seam.points, ENVELOPE_STEP_MM)
+            p = resample_even(seam.points, ENVELOPE_STEP_MM)
             tangent = np.gradient(p, axis=0)
             tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
             pts.append(p)

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from gluekit.geometry.polyline import resample_even
 from gluekit.scanpath_model import ScannerBlock
 from gluekit.types import NominalLayout, NominalSeam
 
@@ -76,14 +77,7 @@ class Lane:
     cross_mm: tuple[tuple[float, float], ...]
 
 
-def _resample(points: np.ndarray, step: float) -> np.ndarray:
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
-    n = max(2, int(np.ceil(s[-1] / step)) + 1)
-    t = np.linspace(0.0, s[-1], n)
-    return np.column_stack([np.interp(t, s, points[:, k]) for k in range(3)])
-
-
-class _Skin:
+class DesignSkin:
     """Skin normals at any part-frame point, from the design (see the module docstring)."""
 
     def __init__(self, layout: NominalLayout) -> None:
@@ -94,7 +88,7 @@ class _Skin:
                 nrm.append(seam.skin_normals)
         self.points = np.vstack(pts)
         self.given = np.vstack(nrm) if len(nrm) == len(pts) else None
-        dense = np.vstack([_resample(s.points, SAMPLE_MM * 5) for s in layout.seams])
+        dense = np.vstack([resample_even(s.points, SAMPLE_MM * 5) for s in layout.seams])
         self.dense = dense
         self.tree = cKDTree(dense)
         self.given_tree = cKDTree(self.points) if self.given is not None else None
@@ -176,7 +170,7 @@ def _groups(layout: NominalLayout) -> list[list[NominalSeam]]:
     return [m for _, m in groups]
 
 
-def _axes(members: list[NominalSeam], skin: _Skin) -> tuple[np.ndarray, list[_SeamAxes]]:
+def _axes(members: list[NominalSeam], skin: DesignSkin) -> tuple[np.ndarray, list[_SeamAxes]]:
     """The group's (origin, along, normal, cross) axes and each seam in them."""
     ref = _direction(members[0].points)
     dirs = [np.sign(np.dot(_direction(s.points), ref)) * _direction(s.points) for s in members]
@@ -187,7 +181,7 @@ def _axes(members: list[NominalSeam], skin: _Skin) -> tuple[np.ndarray, list[_Se
     cross = np.cross(normal, along)
     out = []
     for seam in members:
-        pts = _resample(seam.points, SAMPLE_MM)
+        pts = resample_even(seam.points, SAMPLE_MM)
         a, c = (pts - origin) @ along, (pts - origin) @ cross
         order = np.argsort(a, kind="stable")
         out.append(_SeamAxes(seam, a[order], c[order], pts[order]))
@@ -224,7 +218,7 @@ def plan_lanes(layout: NominalLayout, block: ScannerBlock) -> list[Lane]:
             f"overlap_mm {block.overlap_mm:g} leaves nothing of a {block.stripe_width_mm:g} mm "
             "stripe: it must be less than half the stripe width"
         )
-    skin = _Skin(layout)
+    skin = DesignSkin(layout)
     lanes: list[Lane] = []
     for members in _groups(layout):
         axes, seams = _axes(members, skin)
@@ -233,7 +227,7 @@ def plan_lanes(layout: NominalLayout, block: ScannerBlock) -> list[Lane]:
     return lanes
 
 
-def _lane(axes: np.ndarray, group: list[_SeamAxes], skin: _Skin, block: ScannerBlock) -> Lane:
+def _lane(axes: np.ndarray, group: list[_SeamAxes], skin: DesignSkin, block: ScannerBlock) -> Lane:
     """The centre line of one lane at stations ``POSE_STEP_MM`` apart, run-in/out included."""
     origin, along, _, cross = axes
     a0 = min(float(s.along[0]) for s in group)

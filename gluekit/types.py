@@ -19,6 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BSpline
 
+from gluekit.geometry.polyline import arc_length_mm
+
 #: The one float-array alias (exported by ``gluekit.api``): float64, shape in each docstring.
 FloatArray = NDArray[np.float64]
 SeamKind = Literal["web", "step"]
@@ -223,7 +225,7 @@ class Curve:
         """Dense (u, s_mm) table of cumulative arc length along the curve."""
         u = np.linspace(0.0, 1.0, max(n, 2 * self.control_points.shape[0] + 2))
         p = self.evaluate(u)
-        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+        s = arc_length_mm(p)
         return u, s
 
     @property

@@ -29,6 +29,7 @@ import numpy as np
 
 from gluekit import orchestrator, release, staging
 from gluekit.errors import GluekitError, StageError
+from gluekit.geometry.polyline import arc_length_mm
 from gluekit.plugin import Message
 from gluekit.recipe import Cell, Recipe
 from gluekit.registry import Registry
@@ -80,7 +81,7 @@ def stretch_curve(curve: Curve, s0: float, s1: float, path_id: str) -> Curve:
     n = max(2, int(np.ceil((s1 - s0) / STRETCH_STEP_MM)) + 1)
     u = np.interp(np.linspace(s0, s1, n), s_tab, u_tab)
     pts = curve.evaluate(u)
-    chord = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+    chord = arc_length_mm(pts)
     t = chord / chord[-1]
     skin, wall = curve.normals_at(u)
     return Curve(

@@ -22,7 +22,7 @@ import numpy as np
 from gluekit_plugins.fitters import _bspline_core as core
 from scipy.interpolate import BSpline
 
-from gluekit.api import RunContext, StageError
+from gluekit.api import RunContext, StageError, arc_length_mm
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ def _bridged(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _end_point(q: np.ndarray, span: float) -> np.ndarray:
     """The first point of q moved onto a line fitted to the first ``span`` mm of q."""
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
+    s = arc_length_mm(q)
     sel = q[: max(3, int(np.searchsorted(s, span, side="right")))]
     c = sel.mean(0)
     _, _, vt = np.linalg.svd(sel - c, full_matrices=False)

@@ -10,7 +10,15 @@ from gluekit_plugins.fitters._curve_out import build_curve
 from gluekit_plugins.fitters._polyline import PolyConfig, principal_curve, project
 from pydantic import Field
 
-from gluekit.api import Curve, Params, Plugin, RunContext, SeamPoints, StageError
+from gluekit.api import (
+    Curve,
+    Params,
+    Plugin,
+    RunContext,
+    SeamPoints,
+    StageError,
+    arc_length_mm,
+)
 
 
 class PrincipalCurveParams(Params):
@@ -33,7 +41,7 @@ class PrincipalCurveParams(Params):
 
 def _knots_deg1(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Clamped degree-1 knots (k+2,) and vertex parameters (k,) by chord length."""
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(v, axis=0), axis=1))]
+    s = arc_length_mm(v)
     u = s / s[-1]
     return np.r_[0.0, u, 1.0], u
 

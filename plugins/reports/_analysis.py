@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from gluekit.api import Curve, FloatArray, invert_transform
+from gluekit.api import Curve, FloatArray, arc_length_mm, invert_transform
 
 # Viridis, sampled at 6 stops (matplotlib's table), for height over skin.
 _VIRIDIS = np.array(
@@ -141,7 +141,7 @@ def seam_deviation(
     seam_id: str, poly: FloatArray, support: FloatArray | None, bin_mm: float
 ) -> SeamDeviation:
     """Bin the distances of ``support`` (N, 3) points to the polyline ``poly`` (M, 3) along s."""
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+    s = arc_length_mm(poly)
     nb = max(1, int(np.ceil(s[-1] / bin_mm)))
     centres = (np.arange(nb) + 0.5) * s[-1] / nb
     bmax = np.full(nb, np.nan)

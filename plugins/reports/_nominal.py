@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from gluekit.api import arc_length_mm
+
 from ._analysis import FloatArray
 from ._html import esc, num, table
 
@@ -92,7 +94,7 @@ def design_seams(result: dict[str, Any]) -> list[DesignSeam]:
             continue
         s_mm = _floats(s.get("s_mm"), len(pts))
         if not np.isfinite(s_mm).all():  # stations not given: arc length of the points
-            s_mm = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+            s_mm = arc_length_mm(pts)
         dev = _floats(s.get("deviation_along_mm"), len(pts))
         out.append(
             DesignSeam(str(s.get("id")), pts[keep], s_mm[keep], dev[keep], str(s.get("verdict")))

@@ -36,7 +36,7 @@ from gluekit_plugins.sim.spec import ScannerSpec
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from gluekit.api import FloatArray
+from gluekit.api import FloatArray, arc_length_mm
 
 IntArray = NDArray[np.int64]
 #: Per-point label codes of the ``<stem>.artefacts.npy`` sidecar (uint8).
@@ -86,7 +86,7 @@ class ArtefactModel:
         self.stream = stream
         samples, which, arc = [], [], []
         for k, c in enumerate(corners):
-            s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(c.points, axis=0), axis=1))]
+            s = arc_length_mm(c.points)
             fine = np.linspace(0.0, s[-1], int(np.ceil(s[-1] / _SAMPLE_MM)) + 1)
             samples.append(np.stack([np.interp(fine, s, c.points[:, j]) for j in range(3)], 1))
             which.append(np.full(len(fine), k))

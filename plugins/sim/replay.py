@@ -33,7 +33,7 @@ from gluekit_plugins.sim.simulate import SimulatedScan, _assemble, prepare, robo
 from gluekit_plugins.sim.spec import PanelSpec, ScannerSpec
 from numpy.typing import NDArray
 
-from gluekit.api import FloatArray, ScanPathFile, invert_transform
+from gluekit.api import FloatArray, ScanPathFile, arc_length_mm, invert_transform
 
 AIR_ROLES = ("approach", "retract")
 
@@ -53,7 +53,7 @@ def replay_scanner(spec: PanelSpec, path: ScanPathFile) -> ScannerSpec:
 def line_poses(panel_from_tcp: FloatArray, pitch_mm: float) -> tuple[FloatArray, FloatArray]:
     """(arc length (L,), poses (L, 4, 4)) every ``pitch_mm`` along the TCP path."""
     pos = panel_from_tcp[:, :3, 3]
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))]
+    s = arc_length_mm(pos)
     t = np.arange(0.0, s[-1] + 1e-9, pitch_mm)
     out = np.tile(np.eye(4), (len(t), 1, 1))
     for k in range(3):

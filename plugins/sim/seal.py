@@ -36,7 +36,7 @@ from gluekit_plugins.sim.geometry import Corner, PanelMesh, PanelShape, grid_tri
 from gluekit_plugins.sim.polygons import triangulate
 from gluekit_plugins.sim.spec import BeadDefect, PanelSpec, SealSpec
 
-from gluekit.api import FloatArray, apply_transform
+from gluekit.api import FloatArray, apply_transform, arc_length_mm
 
 BEAD_TRUTH_SCHEMA = "gluekit.bead-truth/1"
 WORST_OF = {"gap": "length_mm", "thin": "area_mm2", "excess": "area_mm2", "offset": "offset_mm"}
@@ -80,7 +80,7 @@ def seam_beads(spec: PanelSpec, shape: PanelShape, seams: tuple[Corner, ...]) ->
     for c in seams:
         i = int(c.stringer[1:])
         frame = corner_frame(shape.outlines[i], c.side)
-        s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(c.points, axis=0), axis=1))]
+        s = arc_length_mm(c.points)
         planned = fillet_section(frame, seal.skin_leg_mm, seal.wall_leg_mm, seal.bulge)
         pieces = _pieces(c.id, [d for d in seal.defects if d.seam == c.id], float(s[-1]))
         sections = tuple(
