@@ -9,15 +9,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+#: not ``gluekit.types.FloatArray``: ``types`` imports this module (``Curve.arc_length_table``)
+_Floats = NDArray[np.float64]
 
 
-def arc_length_mm(points: FloatArray) -> FloatArray:
+def arc_length_mm(points: _Floats) -> _Floats:
     """(N,) cumulative arc length of the polyline ``points`` (N, 3), mm; the first is 0."""
     return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))]
 
 
-def resample_even(points: FloatArray, step_mm: float) -> FloatArray:
+def resample_even(points: _Floats, step_mm: float) -> _Floats:
     """Points (M, 3) equally spaced at most ``step_mm`` apart along ``points``, ends kept, M ≥ 2.
 
     The polyline's own vertices between the stations are dropped (a chord error of about
