@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +35,7 @@ from gluekit.api import RunContext, ScanState, htmlkit
 from ._analysis import FloatArray, SeamDeviation
 from ._checks import checks_section
 from ._html import esc, num, table
-from ._nominal import design_seams, nominal_section
+from ._nominal import DesignSeam, design_seams, nominal_section
 from ._plots import (
     design_deviation_charts,
     deviation_charts,
@@ -79,6 +80,11 @@ class Report:
         """The seams' colour tolerance: the report's own, else the recipe's fit tolerance."""
         own = getattr(self.params, "deviation_scale_mm", None)
         return float(own or self.fit_tol_mm or DEFAULT_COLOUR_TOL_MM)
+
+    @cached_property
+    def design(self) -> list[DesignSeam]:
+        """The result's design seams (``nominal``), read once for the view and the charts."""
+        return design_seams(self.result)
 
     def seam_ok(self) -> dict[str, bool]:
         """Seam id → accepted and without failed check stretches."""
@@ -125,8 +131,7 @@ def view(rep: Report) -> Section | None:
         robot_text=f"robot base ({cell.get('robot_description') or cell.get('robot') or '?'})",
         has_robot="robot_from_tracker" in (rep.ctx.calibration or {}),
     )
-    design = design_seams(rep.result)
-    scene = build_view(rep.state, rep.devs, rep.markers, rep.scan_from_robot, opts, design)
+    scene = build_view(rep.state, rep.devs, rep.markers, rep.scan_from_robot, opts, rep.design)
     if scene is None:
         return None
     srcdoc = static_view(scene).replace("&", "&amp;").replace('"', "&quot;")
@@ -211,7 +216,7 @@ def _design_html(rep: Report) -> str:
         return ""
     lim = nom.get("max_deviation_mm")
     charts, empty = design_deviation_charts(
-        design_seams(rep.result), float(lim) if isinstance(lim, int | float) else None
+        rep.design, float(lim) if isinstance(lim, int | float) else None
     )
     out = f'<div class="charts" id="design-charts">{"".join(charts)}</div>' if charts else ""
     if empty:
