@@ -139,36 +139,3 @@ def make_panel(
         lo, hi = p.min(0), p.max(0)
         p = np.concatenate([p, rng.uniform(lo, hi, (n_out, 3))])
     return Synth(points=p, seams=seams, internal=internal)
-
-
-def random_rigid(rng: np.random.Generator) -> FloatArray:
-    """A random 4x4 rigid transform (rotation from a random quaternion, mm offsets)."""
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    rot = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    out = np.eye(4)
-    out[:3, :3] = rot
-    out[:3, 3] = rng.uniform(-3000, 3000, 3)
-    return out
-
-
-def dist_to_polyline(points: FloatArray, line: FloatArray) -> FloatArray:
-    """Distance (N,) from points (N, 3) to a polyline (M, 3), exact (segment projection)."""
-    from scipy.spatial import cKDTree
-
-    _, k = cKDTree(line).query(points)
-    best = np.full(len(points), np.inf)
-    for lo in (k - 1, k):
-        lo = np.clip(lo, 0, len(line) - 2)
-        a, b = line[lo], line[lo + 1]
-        ab = b - a
-        t = np.clip(np.sum((points - a) * ab, 1) / np.sum(ab * ab, 1), 0.0, 1.0)
-        best = np.minimum(best, np.linalg.norm(points - a - t[:, None] * ab, axis=1))
-    return best

@@ -2,14 +2,8 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-
-sys.path.insert(0, str(Path(__file__).parent))
-
 from gluekit_plugins.extractors.corner import plugin as corner
 from gluekit_plugins.fitters.bspline import plugin as bspline
 from gluekit_plugins.sim import PanelSpec, simulate_panel

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _synthetic import dist_to_polyline, make_panel
 from gluekit_plugins.extractors.corner import plugin as corner
 from gluekit_plugins.fitters.bspline import plugin as bspline
+from gluekit_plugins.sim.nominal import distance_to_polyline
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from gluekit.api import Cloud, RunContext, apply_transform
+from tests.plugins.extractors._synthetic import make_panel
 
 
 def voxel_then_outliers(points: np.ndarray) -> Cloud:
@@ -32,10 +33,10 @@ def _check_seams(res, rms_tol: float, max_tol: float, recall_min: float) -> None
     samples = _curve_samples(res)
     assert len(res.curves) == len(truth), [c.seam_id for c in res.curves]
     for t, meta in zip(truth, res.truth["seams"], strict=True):
-        recall = np.mean(np.min([dist_to_polyline(t, s) for s in samples], axis=0) < 0.5)
+        recall = np.mean(np.min([distance_to_polyline(t, s) for s in samples], axis=0) < 0.5)
         assert recall >= recall_min, (meta["id"], recall)
     for c, s in zip(res.curves, samples, strict=True):
-        d = np.min([dist_to_polyline(s, t) for t in truth], axis=0)
+        d = np.min([distance_to_polyline(s, t) for t in truth], axis=0)
         assert np.sqrt(np.mean(d**2)) <= rms_tol, (c.seam_id, np.sqrt(np.mean(d**2)))
         assert d.max() <= max_tol, (c.seam_id, d.max())
 
@@ -58,7 +59,7 @@ def test_internal_corners_never_reported(z_flat, hat_curved):
         for ic in res.truth["internal_corners"]:
             ip = np.array(ic["points"])
             for s in res.seams:
-                assert np.mean(dist_to_polyline(s.points, ip) < 1.5) == 0.0, (ic["id"], s.id)
+                assert np.mean(distance_to_polyline(s.points, ip) < 1.5) == 0.0, (ic["id"], s.id)
 
 
 def test_normals_point_into_the_air(z_flat):
@@ -71,7 +72,7 @@ def test_normals_point_into_the_air(z_flat):
     pts = {t["id"]: np.array(t["points"]) @ rot.T for t in z_flat.truth["seams"]}
     for s in z_flat.seams:
         p = s.points @ rot.T
-        tid = min(pts, key=lambda k: np.median(dist_to_polyline(p, pts[k])))
+        tid = min(pts, key=lambda k: np.median(distance_to_polyline(p, pts[k])))
         mate = next(v for k, v in pts.items() if k != tid and k[:3] == tid[:3])
         outward = np.sign(np.mean(pts[tid][:, 1]) - np.mean(mate[:, 1]))
         assert np.all((s.wall_normals @ rot.T)[:, 1] * outward > 0.95), s.id
@@ -110,7 +111,7 @@ def test_same_seams_under_rigid_transform(theta, z, phi, offset):
     assert len(base) == len(moved) == 4
     for m in moved:
         p = apply_transform(back, m.points)
-        d = min(np.median(dist_to_polyline(p, b.points)) for b in base)
+        d = min(np.median(distance_to_polyline(p, b.points)) for b in base)
         assert d < 0.005
         assert any(
             b.kind == m.kind and abs(b.wall_height_mm - m.wall_height_mm) < 0.05 for b in base
@@ -132,7 +133,7 @@ def test_short_gap_bridged_and_recorded():
         _, _, pts = curve.sample(0.5)
         in_gap = (pts[:, 0] > 60) & (pts[:, 0] < 80)
         assert in_gap.sum() > 30
-        assert dist_to_polyline(pts[in_gap], truth).max() < 0.05
+        assert distance_to_polyline(pts[in_gap], truth).max() < 0.05
 
 
 def test_long_gap_splits_with_warning():
@@ -182,7 +183,7 @@ def _seam_errors(found, scan) -> list[tuple[str, float, float]]:
     out = []
     for s in found:
         samples = bspline.run(s, bspline.params(), RunContext()).sample(0.5)[2]
-        d = np.min([dist_to_polyline(samples, t) for t in truth], axis=0)
+        d = np.min([distance_to_polyline(samples, t) for t in truth], axis=0)
         out.append((s.id, float(np.sqrt(np.mean(d**2))), float(d.max())))
     return out
 
@@ -289,7 +290,7 @@ def test_seam_followed_past_where_the_first_pass_lost_it(monkeypatch):
     truth = [np.array(t["points"]) for t in scan.truth["seams"]]
     samples = [bspline.run(s, bspline.params(), RunContext()).sample(0.5)[2] for s in found]
     for t in truth:
-        recall = np.mean(np.min([dist_to_polyline(t, s) for s in samples], axis=0) < 0.5)
+        recall = np.mean(np.min([distance_to_polyline(t, s) for s in samples], axis=0) < 0.5)
         assert recall > 0.98, recall
 
 

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from _synthetic import make_panel
 from gluekit_plugins.extractors.iss3d import plugin
 
 from gluekit.api import Cloud, RunContext
+from tests.plugins.extractors._synthetic import make_panel
 
 
 def test_iss3d_keypoints_have_two_perpendicular_normals():

@@ -6,10 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from _synthetic import dist_to_polyline
 from gluekit_plugins.extractors.corner import plugin as corner
 from gluekit_plugins.sim import PanelSpec, ScannerSpec, SkinSpec, StringerSpec, simulate_panel
-from gluekit_plugins.sim.nominal import nominal_seams
+from gluekit_plugins.sim.nominal import distance_to_polyline, nominal_seams
 
 from gluekit.api import Cloud, RunContext, apply_transform
 
@@ -71,9 +70,9 @@ def test_second_look_finds_seams_the_first_look_drops(short_z):
     assert [s.id for s in found] == ["s01-right-step", "s01-left-step"]
     for s in found:
         t = truth[s.id]
-        d = dist_to_polyline(s.points, t)
+        d = distance_to_polyline(s.points, t)
         assert np.sqrt(np.mean(d**2)) < 0.03 and d.max() < 0.15
-        covered = np.mean(dist_to_polyline(t, s.points) < 0.5)
+        covered = np.mean(distance_to_polyline(t, s.points) < 0.5)
         assert covered > 0.7, covered  # the last mm at each end hold no wall points
         assert s.kind == "step" and abs(s.wall_height_mm - 2.0) < 0.15
         assert (s.stringer, s.side) == ("s01", s.id.split("-")[1])
@@ -88,7 +87,7 @@ def test_second_look_follows_the_real_seam_off_its_design_place(short_z):
     across = np.cross(across, p[-1] - p[0])
     shift = 3.0 * across / np.linalg.norm(across)
     (found,), _ = _look(cloud, [_expect(design, "s00-left-step", (60.0, 140.0), shift)])
-    d = dist_to_polyline(found.points, truth["s00-left-step"])
+    d = distance_to_polyline(found.points, truth["s00-left-step"])
     assert np.sqrt(np.mean(d**2)) < 0.03
     along = (found.points - p[0]) @ (p[-1] - p[0]) / np.linalg.norm(p[-1] - p[0])
     # only the uncovered stretch (and the stations' margin beyond it) is searched

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _synthetic import dist_to_polyline
 from gluekit_plugins.extractors import _chains
 from gluekit_plugins.extractors.corner import plugin as corner
 from gluekit_plugins.fitters.bspline import plugin as bspline
 from gluekit_plugins.sim import PanelSpec, ScannerSpec, SkinSpec, StringerSpec, simulate_panel
+from gluekit_plugins.sim.nominal import distance_to_polyline
 
 from gluekit.api import Cloud, RunContext
 
@@ -73,9 +73,10 @@ def _errors(found: list[np.ndarray], truth: dict) -> tuple[list[float], np.ndarr
     distances of the curves' samples from the nearest true seam (mm)."""
     lines = [np.array(t["points"]) for t in truth["seams"]]
     recall = [
-        float(np.mean(np.min([dist_to_polyline(t, s) for s in found], axis=0) < 0.5)) for t in lines
+        float(np.mean(np.min([distance_to_polyline(t, s) for s in found], axis=0) < 0.5))
+        for t in lines
     ]
-    d = np.concatenate([np.min([dist_to_polyline(s, t) for t in lines], 0) for s in found])
+    d = np.concatenate([np.min([distance_to_polyline(s, t) for t in lines], 0) for s in found])
     return recall, d
 
 
@@ -152,7 +153,7 @@ def test_two_seams_bridged_at_one_end_stay_two_fragments():
     assert len(frags) == 2
     for frag, line in zip(sorted(frags, key=lambda f: f.centre[1]), (a, b), strict=True):
         assert frag.hi_mm - frag.lo_mm > 780.0  # the whole seam
-        assert np.max(dist_to_polyline(np.c_[frag.uv, np.zeros(len(frag.uv))],
+        assert np.max(distance_to_polyline(np.c_[frag.uv, np.zeros(len(frag.uv))],
                                        np.c_[line, np.zeros(len(line))])) < 1.5  # fmt: skip
 
 
