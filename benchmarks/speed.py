@@ -73,17 +73,22 @@ CELL = REPO / "recipes" / "cells" / "fanuc-m900ia.yaml"
 _cell = CELL  # --cell (e.g. the track cell, which can seal a full-size panel)
 
 
+def in_the_cell(spec: PanelSpec) -> PanelSpec:
+    """``spec`` scanned from the sample cells' tracker (``samples/calibration/truth.json``,
+    the truth behind their ``robot_from_tracker``), so the panel lies on their fixture: in
+    front of the robot, its stringers along robot x, along the track cell's travel."""
+    truth = json.loads((REPO / "samples" / "calibration" / "truth.json").read_text())
+    fixed = tuple(tuple(row) for row in truth["robot_from_tracker"])
+    return spec.model_copy(
+        update={"tracker": spec.tracker.model_copy(update={"robot_from_tracker": fixed})}
+    )
+
+
 def make_scan(points: float, folder: Path) -> tuple[Path, int]:
     """Simulate 3 Z stringers (6 step seams), long enough for ~``points`` points."""
     length = float(np.clip(600.0 * points / 1.8e6, 100.0, 5000.0))
     spec = PanelSpec.example(profile="z", skin="cylinder", stringers=3, length_mm=length)
-    # scanned from the sample cell's tracker, so the panel lies in front of its robot
-    truth = json.loads((REPO / "samples" / "calibration" / "truth.json").read_text())
-    fixed = tuple(tuple(row) for row in truth["robot_from_tracker"])
-    spec = spec.model_copy(
-        update={"tracker": spec.tracker.model_copy(update={"robot_from_tracker": fixed})}
-    )
-    scan = simulate_panel(spec, seed=11)
+    scan = simulate_panel(in_the_cell(spec), seed=11)
     path = write_ply(folder / "panel.ply", scan.points)
     (folder / "panel.truth.json").write_text(json.dumps(scan.truth))
     return path, len(scan.points)
@@ -91,8 +96,9 @@ def make_scan(points: float, folder: Path) -> tuple[Path, int]:
 
 def fullsize_spec(points_m: float) -> PanelSpec:
     """The ``fullsize-2400x8`` preset (~40 M points) cut to ~``points_m`` million points:
-    length and run-outs scaled by ``points_m / 40``, same line pitch (same density)."""
-    spec = preset("fullsize-2400x8")
+    length and run-outs scaled by ``points_m / 40``, same line pitch (same density);
+    scanned from the sample cells' tracker (``in_the_cell``), not the preset's random one."""
+    spec = in_the_cell(preset("fullsize-2400x8"))
     if points_m >= 40.0:
         return spec
     scale = points_m / 40.0

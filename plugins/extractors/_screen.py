@@ -106,16 +106,28 @@ def _end_deviations(p: FloatArray, med: FloatArray, dev: FloatArray, lim: FloatA
         lim[ends] = np.maximum(lim[ends], END_JUMP_MM)
 
 
+def chain_frame(p: FloatArray) -> FloatArray:
+    """A chain's corners (M, 3) in its own principal axes: along the chain first, then
+    the two directions across it (centred; a rotation, so distances are kept)."""
+    c = p - p.mean(0)
+    return c @ np.linalg.svd(c, full_matrices=False)[2].T
+
+
 def reject_jumps(corner: FloatArray, valid: Mask, chain: Idx) -> Mask:
-    """Drop stations that stand off the running median of their neighbours."""
+    """Drop stations that stand off the running median of their neighbours, measured
+    across the chain (its principal axes, ``chain_frame``): in the scan's axes a seam
+    running obliquely advances by up to a station spacing per station in every
+    coordinate, and a per-coordinate median follows a spike up to that far (a 0.73 mm
+    spike on a 2.4 m panel in a random tracker frame passed); along the chain a corner
+    may sit anywhere in its slab (``Located.along_mm``), which is no error."""
     out = valid.copy()
     for c in np.unique(chain):
         idx = np.flatnonzero((chain == c) & valid)
         if len(idx) < JUMP_MIN_STATIONS:
             continue
-        p = corner[idx]
+        p = chain_frame(corner[idx])
         med = np.stack([running_median(p[:, j], JUMP_MEDIAN_HALF) for j in range(3)], 1)
-        dev = np.linalg.norm(p - med, axis=1)
+        dev = np.linalg.norm((p - med)[:, 1:], axis=1)
         scale = JUMP_SIGMAS * MAD_TO_SIGMA * float(np.median(dev))
         lim = np.full(len(idx), max(JUMP_MIN_MM, scale))
         if len(idx) >= END_TEST_MIN:

@@ -264,6 +264,25 @@ def test_edge_stations_only_far_from_fitted_ones():
     assert kept.tolist() == [True, False, False, True, True, True]
 
 
+def test_a_spike_off_the_seam_is_rejected_in_any_scan_frame():
+    """A station 0.4 mm off its chain is dropped however the seam runs in the scan frame:
+    along a scan axis, and obliquely (where, per scan coordinate, the seam advances by
+    0.58 mm a station and a per-coordinate running median follows the spike)."""
+    from gluekit_plugins.extractors._screen import reject_jumps
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(4)
+    s = np.arange(200.0) + rng.uniform(-0.4, 0.4, 200)  # stations 1 mm apart, uneven
+    line = np.c_[s, 0.002 * s, np.zeros(200)] + rng.normal(0.0, 0.005, (200, 3))
+    line[100] += [0.0, 0.4, 0.0]  # across the seam, in the skin plane
+    oblique = Rotation.from_rotvec([0.3, -0.5, 0.8]).as_matrix()  # nothing along an axis
+    chain, valid = np.zeros(200, np.int64), np.ones(200, bool)
+    for rot in (np.eye(3), oblique):
+        kept = reject_jumps(line @ rot.T + [3000.0, -2000.0, 500.0], valid, chain)
+        assert not kept[100]
+        assert kept.sum() >= 197  # the noise (5 µm) is no jump
+
+
 def test_seam_followed_past_where_the_first_pass_lost_it(monkeypatch):
     # pass 1 (here made to) see only the last 150 mm of a 420 mm seam: pass 2's
     # stations reach 100 mm beyond that, and the seam is followed on from there
