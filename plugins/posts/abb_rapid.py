@@ -71,6 +71,7 @@ from gluekit.api import (
     RunContext,
     StageError,
     ToolPath,
+    TrackSpec,
 )
 
 _RESERVED_TEXT = """
@@ -160,8 +161,39 @@ def _declarations(paths: list[ToolPath], prm: AbbParams, ctx: RunContext) -> lis
     if prm.flow_ao is not None:
         out += ["  VAR triggdata flowOn;", "  VAR triggdata flowOff;"]
     speeds = sorted({round(float(v)) for p in paths for v in _bead_speeds(p)})
-    out += [f"  CONST speeddata vBead{v} := [{v},500,5000,1000];" for v in speeds]
+    track = cell_track(ctx)
+    leax = _leax(track)
+    out += [f"  CONST speeddata vBead{v} := [{v},500,{leax},1000];" for v in speeds]
+    if track is not None:
+        out.append(f"  CONST speeddata {AIR_TRACK} := [{_air_tcp(prm)},500,{leax},1000];")
     return out
+
+
+#: The air moves' speeddata in a track cell: ``air_speed`` with the track's top speed.
+AIR_TRACK = "vAirTrack"
+#: v_leax of ABB's predefined speeddata (v5 … v7000), mm/s.
+PREDEFINED_LEAX_MM_S = 5000
+
+
+def _leax(track: TrackSpec | None) -> str:
+    """speeddata's v_leax (mm/s): the track's top speed, so that the controller slows the
+    move rather than drive the track faster (the rail moves between stretches and with
+    the arm); the predefined 5000 without a track."""
+    if track is None:
+        return str(PREDEFINED_LEAX_MM_S)
+    return f"{track.max_speed_mm_s:.3f}".rstrip("0").rstrip(".")
+
+
+def _air_tcp(prm: AbbParams) -> str:
+    """v_tcp (mm/s) of the predefined ``air_speed`` (``v500`` → 500): a track cell writes
+    its own speeddata for the air moves with the track's v_leax."""
+    m = re.fullmatch(r"v(\d+)", prm.air_speed)
+    if m is None:
+        raise StageError(
+            f"abb_rapid: air_speed {prm.air_speed!r}: a track cell needs a predefined "
+            "speeddata (v5 … v7000), to write it with the track's top speed as v_leax"
+        )
+    return m.group(1)
 
 
 def _bead_speeds(path: ToolPath) -> list[float]:
@@ -235,7 +267,8 @@ def _seam(
         decl.append(f"  CONST robtarget {name} := {target};")
         if role in ("approach", "retract"):
             tail = f"{prm.tool_name} \\WObj:={prm.wobj_name};"
-            body.append(f"    MoveJ {name}, {prm.air_speed}, fine, {tail}")
+            air = prm.air_speed if track is None else AIR_TRACK
+            body.append(f"    MoveJ {name}, {air}, fine, {tail}")
         else:
             body += _move(i, name, path, flows, trig, prm)
     return body, decl

@@ -162,6 +162,11 @@ def _header(name: str, prm: KukaParams, ctx: RunContext, io: bool = True) -> lis
         f"$APO.CDIS = {prm.c_dis_mm:.1f}",
         f"BAS(#VEL_PTP,{prm.ptp_vel_pct})",
     ]
+    track = cell_track(ctx)
+    if track is not None:
+        # the track's PTP speed, % of its top speed (machine data): set here, not left to
+        # what BAS or an earlier program set; it moves between stretches in the PTPs
+        head.append(f"$VEL_EXTAX[{track.external_axis}] = {prm.ptp_vel_pct}")
     if not io:
         return [*head, "PTP $AXIS_ACT"]
     return [

@@ -102,6 +102,11 @@ def test_kuka_writes_e1_in_every_e6pos(robot_paths, ctx, coordinated) -> None:
             assert ext["E1"] == pytest.approx(e, abs=5e-4)
             assert [ext[f"E{i}"] for i in range(2, 7)] == [0.0] * 5
     _check_readback(prog, paths, readings)
+    # the track's PTP speed (it moves between stretches in the PTPs) is set, before any move
+    kinds = [k for k, _ in lst.statements]
+    sets = [v for k, v in lst.statements if k == "assign" and v[0] == "$VEL_EXTAX[1]"]
+    assert sets == [["$VEL_EXTAX[1]", "30"]]
+    assert kinds.index("ptp") > next(i for i, (k, v) in enumerate(lst.statements) if v == sets[0])
 
 
 @pytest.mark.parametrize(("coordinated", "axis"), [(True, 1), (False, 2)])
@@ -181,3 +186,37 @@ def test_a_track_moving_with_the_arm_is_written_pose_by_pose(robot_paths, ctx, p
     for p, ramp in zip(paths, ramps, strict=True):
         assert_poses_equal(prog.readback[p.key], p.poses, f"readback {p.key}")
         np.testing.assert_allclose(prog.readback_track[p.key], ramp, atol=5e-4)
+
+
+def _module(prog) -> str:
+    return prog.files[f"{prog.name}.mod"]
+
+
+@pytest.mark.parametrize("motion", ["stops", "continuous"])
+def test_abb_moves_carry_the_tracks_top_speed_as_v_leax(robot_paths, ctx, motion) -> None:
+    """Every move of a track cell's module — the MoveJ between stretches, where the track
+    travels from one stretch's reading to the next, and the linear moves along which it
+    moves with the arm — names a speeddata whose v_leax (linear external axes, mm/s) is the
+    track's top speed: the controller slows the move rather than drive the track faster.
+    Without a track, the predefined speeds' 5000 mm/s stays."""
+    track = replace(_track(True), motion=motion, max_speed_mm_s=750.0)
+    ramps = [
+        np.linspace(e, e + (300.0 if motion == "continuous" else 0.0), len(p.s_mm))
+        for p, e in zip(robot_paths, (250.5, 1300.25, -150.0), strict=True)
+    ]
+    paths = [replace(p, track_mm=r) for p, r in zip(robot_paths, ramps, strict=True)]
+    ctx.cell = SimpleNamespace(robot=SimpleNamespace(track=track))
+    lst = parse_rapid(_module(abb.run(paths, abb.params(), ctx)))
+    speeds = {k: [float(v) for v in f[2].split(",")] for k, f in lst.pos_frames.items()}
+    used = [v[1] for k, v in lst.statements if k in ("movej", "movel", "triggl")]
+    assert len(used) == sum(len(p.s_mm) for p in paths)
+    assert {speeds[name][2] for name in used} == {750.0}
+    assert speeds[next(v[1] for k, v in lst.statements if k == "movej")][0] == 500.0
+    ctx.cell = None
+    plain = parse_rapid(_module(abb.run(robot_paths, abb.params(), ctx)))
+    plain_speeds = [f[2] for n, f in plain.pos_frames.items() if plain.attrs[n] == "speeddata"]
+    assert plain_speeds and {float(v.split(",")[2]) for v in plain_speeds} == {5000.0}
+    assert all(v[1] == "v500" for k, v in plain.statements if k == "movej")
+    ctx.cell = SimpleNamespace(robot=SimpleNamespace(track=track))
+    with pytest.raises(StageError, match="predefined speeddata"):
+        abb.run(paths, abb.params(air_speed="vMine"), ctx)
