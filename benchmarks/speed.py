@@ -40,8 +40,27 @@ Before/after on the same scans, one process at a time beside other work (commit 
 one core, so the two-core parts — fits, KD-tree queries and builds, cube keys — were
 not measured free). The 60 s target needs the 84 CPU s halved even with both cores.
 
+The track cell (``--cell recipes/cells/fanuc-m900ia-track.yaml``), 2026-12-25, load
+average 4.6-5.4 on the 2 cores, commit b4d9797: the 5 M-point speed panel (1.67 m, 3 Z
+stringers) is **released**, 6 seams each sealed in one stretch (rail at 200 or 400 mm),
+22.2 CPU s / 29.0 s wall, of which the plan's 7 rail-position ratings 6.7 CPU s;
+``--full-size --sizes 40 --cache DIR`` (fullsize-2400x8, 39.9 M points) is **released**,
+all 16 seams in 31 stretches (each seam in two but s02-right), 94.2 CPU s / 139 s wall,
+peak 2892 MB, ratings 34.7 CPU s (2.9-8.6 s per position), check 6.0 CPU s, largest
+support residual 0.092 mm. Before
+(commit 2328cc7) the 40 M run was held: the preset's random tracker pose put the panel
+up to 4.4 m out of the rail's reach (the full-size scans are now made from the sample
+cells' tracker, ``in_the_cell``, as ``make_scan`` always was: the panel on the fixture,
+its stringers along the rail), and two step seams failed ``fit_residual`` (a support
+point 0.73 and 0.375 mm off the fit, mid-panel at panel x −122 and −9 mm, not at the
+edges or run-outs): single stations the neighbour test passed because it took the
+running median per scan coordinate, which follows a spike on a seam running obliquely
+in the scan frame (``_screen.reject_jumps`` now measures across the chain). On that
+random-frame scan the largest support residual is now 0.125 mm (all 16 seams).
+
 Usage: ``python benchmarks/speed.py [--points 5e6 | --scan PLY] [--no-paper]
-[--paper-timeout 1800] [--one-core] [--full-size [--sizes 5,10,20,40] [--cache DIR]]``.
+[--paper-timeout 1800] [--one-core] [--full-size [--sizes 5,10,20,40] [--cache DIR]]
+[--cell CELL]``.
 """
 
 from __future__ import annotations

@@ -345,7 +345,8 @@ class TrackSpec:
     axis : (3,) unit vector, robot (world) frame: the direction the base moves
         as the track's reading grows.
     range_mm : (lower, upper) travel limits as the controller reads the axis, mm.
-    max_speed_mm_s : the track's top speed.
+    max_speed_mm_s : the track's top speed (its speed limit on the controller): the
+        coordinated plan keeps within it, ABB programs write it as v_leax.
     zero_mm : the reading at which the base stands at ``robot.world_from_base``.
     coordinated : the controller moves track and arm as one kinematic chain
         (FANUC integrated rail, KUKA mathematically coupled linear unit, ABB
