@@ -37,9 +37,9 @@ at 0.85, so the 6 m row misses the recall target; 464 s user + 42 s sys CPU, 62 
 skin-curvature correction (0.0049-0.0064 before); ``--ghosts --paper 0`` recall ≥ 0.995
 up to 15 % ghosts, RMS ≤ 0.006 mm without mixed points, ≤ 0.017 mm with.
 The neighbour test measured across the chain (``_screen.reject_jumps``, was per scan
-coordinate), 2026-12-25, before → after: ``--full-size fullsize-2400x8`` after: recall
-1.000, RMS 0.0038, max 0.0302 mm (as measured 2026-12-16; the support's largest fit
-residual 0.73 → 0.125 mm); ``--quick`` hat-cylinder RMS 0.0117 → 0.0067, max 0.127 →
+coordinate), 2026-12-25, before → after: ``--full-size fullsize-2400x8 --cache DIR``
+recall 1.000 → 1.000, RMS 0.0038 → 0.0038, max 0.0301 → 0.0302 mm (the support's largest
+fit residual 0.73 → 0.125 mm); ``--quick`` hat-cylinder RMS 0.0117 → 0.0067, max 0.127 →
 0.060 mm, the other rows within 0.0002 mm; ``--sweep 8`` #0 max 0.180 → 0.163, #1 web
 0.027 → 0.017, #5 (l+t+z-double, most step faces unseen: located from the flange's edge)
 max 0.44 → 1.49 mm and 3.5 mm false: pass 1 places the stations at one seam's end
