@@ -6,7 +6,7 @@ Plugins import nothing else from gluekit, so the core can change inside.
 from gluekit import htmlkit
 from gluekit.atomic import open_atomic, write_bytes, write_text
 from gluekit.calibration import calibration_transform, fixture_placement, read_placement_file
-from gluekit.cores import usable_cores
+from gluekit.cores import fork_map, usable_cores
 from gluekit.errors import InputError, PluginError, RecipeError, StageError
 from gluekit.geometry.grid import column_max, column_min, group_means, voxel_firsts, voxel_groups
 from gluekit.geometry.rotations import (
@@ -108,6 +108,7 @@ __all__ = [
     "cut_part",
     "fanuc_wpr_deg_from_rotation",
     "fixture_placement",
+    "fork_map",
     "frozen_array",
     "group_means",
     "htmlkit",

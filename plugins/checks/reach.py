@@ -61,6 +61,7 @@ from gluekit.api import (
     StageError,
     ToolPath,
     calibration_transform,
+    fork_map,
 )
 
 
@@ -357,14 +358,15 @@ def solve(paths: list[ToolPath], params: ReachParams, ctx: Any) -> list[ToolPath
         return paths
     rails, settings = setup
     lim = (params.joint_margin_deg, params.min_manipulability)
-    out = []
-    for p in paths:
+
+    def one(p: ToolPath, _ctx: Any) -> ToolPath:
         if not len(p.s_mm):
-            out.append(p)
-            continue
+            return p
         arm, seen = on_carriage(rails, p)  # the pose as the base sees it on a moving track
-        out.append(replace(solve_path(arm, seen, settings, *lim), poses=p.poses))
-    return out
+        return replace(solve_path(arm, seen, settings, *lim), poses=p.poses)
+
+    rails.at(None)  # the fixed arm built once, before the paths are split among processes
+    return fork_map(one, paths)
 
 
 def margins(
@@ -398,17 +400,16 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
         checked.append(rb if use_rb else np.asarray(path.poses))
         sources[path.key] = "readback" if use_rb else "plan"
     clearance = _clearance(ctx, checked, params) if paths else None
-    verdicts: dict[str, SeamVerdict] = {}
-    spins: dict[str, float | None] = {}
-    arm = rails.at(None)
-    for path, poses in zip(paths, checked, strict=True):
-        if poses.shape[0] == 0:
-            continue
+    if clearance is not None:
+        clearance.tree  # noqa: B018 - built (its thread done) before the seams are split
+
+    def seam(item: tuple[ToolPath, np.ndarray], sub: Any) -> tuple:
+        path, poses = item
         from_rb = sources[path.key] == "readback"
         e, fails = _reading(rails, path, from_rb, tracks, params)
         arm, seen = carried(rails, e, poses)  # seen: as the base sees them (moving track)
         joints, more = seam_joints(
-            arm, path, seen, configs.get(path.key), from_rb, settings, params, ctx
+            arm, path, seen, configs.get(path.key), from_rb, settings, params, sub
         )
         clear = clearance(poses) if clearance is not None else None
         verdict = evaluate_seam(arm, joints, poses, path, clear, params)
@@ -416,9 +417,18 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
             tol = params.readback_tol_mm + params.ik_tol_mm
             fails += chain_failures(rails, path, e, joints.q, poses, joints.ok, tol)
             fails += track_speed_failures(path, e, poses, rails.track)
+        spin: dict[str, float | None] = {}
+        _spin_note(arm, seen, path, verdict, settings, params, sub, spin)
+        return verdict, fails + more + verdict.failures, spin
+
+    arm = rails.at(None)
+    todo = [(path, poses) for path, poses in zip(paths, checked, strict=True) if len(poses)]
+    verdicts: dict[str, SeamVerdict] = {}
+    spins: dict[str, float | None] = {}
+    for (path, _), (verdict, fails, spin) in zip(todo, fork_map(seam, todo, ctx), strict=True):
         verdicts[path.key] = verdict
-        failures += fails + more + verdict.failures
-        _spin_note(arm, seen, path, verdict, settings, params, ctx, spins)
+        failures += fails
+        spins.update(spin)
     if not verdicts:
         return CheckReport(name="reach", passed=not failures, failures=tuple(failures))
     metrics, series = _summary(arm, verdicts, sources, spins)
