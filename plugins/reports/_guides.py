@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from meshcat import geometry as g
 
 from ._analysis import FloatArray, SeamDeviation
+from ._meshcat import geometry as g
 from ._offline_window import as_columns
 
 _M = 1e-3  # m per mm

@@ -11,15 +11,15 @@ scaled to metres (meshcat's unit), as the QA report's scene.
 
 from __future__ import annotations
 
-import meshcat
 import numpy as np
-from meshcat import geometry as g
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from gluekit.api import FloatArray
 
 from ._analysis import colormap, downsample_index, skin_heights
+from ._meshcat import Visualizer
+from ._meshcat import geometry as g
 from ._offline_window import ColorPointsGeometry, OfflineWindow, as_columns
 from ._scene import BACKGROUND_RGB, _safe, view_from_scan
 
@@ -92,7 +92,7 @@ def build(
         near = np.isfinite(dist)
         rgb[near] = deviation_colours(dev[idx[near]], present[idx[near]], scale)
     window = OfflineWindow()
-    vis = meshcat.Visualizer(window=window)
+    vis = Visualizer(window)
     for key in ("/Grid", "/Axes"):
         vis[key].set_property("visible", False)
     for key in ("top_color", "bottom_color"):

@@ -1,10 +1,10 @@
 """A meshcat window that records the scene in memory and writes a static page.
 
-``meshcat.Visualizer(window=OfflineWindow())`` accepts every normal call
-(``set_object``, ``set_transform``, ``set_property``, ``delete``) without
-starting the zmq/tornado server; ``static_html()`` then returns one HTML
-document with meshcat's bundled viewer inlined that replays the recorded
-commands synchronously, in order.
+``meshcat.Visualizer(window=OfflineWindow())`` (or the lighter
+``_meshcat.Visualizer(OfflineWindow())``) accepts every normal call (``set_object``,
+``set_transform``, ``set_property``, ``delete``) without starting the zmq/tornado
+server; ``static_html()`` then returns one HTML document with meshcat's bundled viewer
+inlined that replays the recorded commands synchronously, in order.
 
 Why not the stock ``get_scene``: it needs the server subprocess, and it
 replays each command through an asynchronous ``fetch("data:...")`` whose
@@ -15,23 +15,21 @@ from __future__ import annotations
 
 import base64
 from functools import lru_cache
-from pathlib import Path
 from typing import Any
 
-import meshcat
 import numpy as np
 import umsgpack
-from meshcat import geometry as g
-from meshcat.servers.tree import SceneTree, find_node, walk
 
-VIEWER_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+from ._meshcat import VIEWER_JS
+from ._meshcat import geometry as g
+from ._meshcat import tree as scene_tree
 
 
 class OfflineWindow:
     """In-memory stand-in for meshcat's ``ViewerWindow`` (same tree rules as the server)."""
 
     def __init__(self) -> None:
-        self.tree = SceneTree()
+        self.tree = scene_tree.SceneTree()
 
     def send(self, command: Any) -> None:
         """Record one meshcat command (``SetObject``, ``SetProperty``, ...)."""
@@ -41,12 +39,12 @@ class OfflineWindow:
         blob = umsgpack.packb(data)
         if kind == "delete":
             if path:
-                parent = find_node(self.tree, path[:-1])
+                parent = scene_tree.find_node(self.tree, path[:-1])
                 parent.pop(path[-1], None)
             else:
-                self.tree = SceneTree()
+                self.tree = scene_tree.SceneTree()
             return
-        node = find_node(self.tree, path)
+        node = scene_tree.find_node(self.tree, path)
         if kind == "set_object":
             node.object = blob
             node.properties = []
@@ -60,7 +58,7 @@ class OfflineWindow:
     def blobs(self) -> list[bytes]:
         """Recorded commands in replay order: per node object, properties, transform."""
         out: list[bytes] = []
-        for node in walk(self.tree):
+        for node in scene_tree.walk(self.tree):
             if node.object is not None:
                 out.append(node.object)
             out.extend(node.properties)

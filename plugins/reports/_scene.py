@@ -19,9 +19,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
-import meshcat
 import numpy as np
-from meshcat import geometry as g
 
 from gluekit.api import ScanState
 
@@ -34,6 +32,8 @@ from ._analysis import (
     skin_heights,
 )
 from ._guides import Placement, design_labels, guides, seam_labels
+from ._meshcat import Visualizer
+from ._meshcat import geometry as g
 from ._nominal import DesignSeam
 from ._offline_window import ColorPointsGeometry, OfflineWindow, as_columns
 
@@ -350,7 +350,7 @@ def build_view(
     diag = float(np.linalg.norm(np.ptp(place.view_mm(extent), axis=0)))
     radius = opts.seam_radius_mm or float(np.clip(0.004 * diag, 1.0, 15.0))
     window = OfflineWindow()
-    vis = meshcat.Visualizer(window=window)
+    vis = Visualizer(window)
     vis["/Grid"].set_property("visible", False)
     vis["/Axes"].set_property("visible", False)
     vis["/Background"].set_property("top_color", list(BACKGROUND_RGB))
