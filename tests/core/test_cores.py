@@ -1,0 +1,79 @@
+"""gluekit.cores.fork_map: the results, messages and errors of one loop, over forked children."""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import warnings
+
+import pytest
+
+from gluekit import cores
+from gluekit.plugin import RunContext
+
+
+@pytest.fixture
+def two_cores(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fork as on a machine with (at least) two usable cores, whatever this one has."""
+    if "fork" not in cores.mp.get_all_start_methods():
+        pytest.skip("no fork on this platform")
+    monkeypatch.setattr(cores, "usable_cores", lambda: 2)
+
+
+def _work(item: int, ctx: RunContext | None) -> tuple[int, int]:
+    """(item², the pid that computed it), with a warning message for odd items."""
+    if ctx is not None and item % 2:
+        ctx.warn(f"item {item} is odd")
+    return item * item, os.getpid()
+
+
+def test_results_and_messages_in_item_order(two_cores: None, caplog) -> None:
+    ctx = RunContext(stage="check[0]:reach")
+    items = list(range(40))
+    with caplog.at_level(logging.WARNING, logger="gluekit"):
+        out = cores.fork_map(_work, items, ctx)
+    assert [v for v, _ in out] == [i * i for i in items]
+    assert len({pid for _, pid in out}) == 2  # both processes took items
+    expected = [f"item {i} is odd" for i in items if i % 2]
+    assert [m.text for m in ctx.messages] == expected
+    assert {(m.level, m.stage) for m in ctx.messages} == {("warning", "check[0]:reach")}
+    logged = [r.getMessage() for r in caplog.records if r.name == "gluekit"]  # ctx.logger
+    assert logged == [f"[check[0]:reach] {t}" for t in expected]
+
+
+def test_serial_without_fork_safety(two_cores: None) -> None:
+    """Another Python thread running: no child (its locks would be copied held)."""
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        out = cores.fork_map(_work, [1, 2, 3])
+    finally:
+        stop.set()
+        other.join()
+    assert {pid for _, pid in out} == {os.getpid()}
+    assert cores.fork_workers() == 2
+
+
+def _fails_in_child(item: int, ctx: object) -> int:
+    if item == 3:
+        raise ValueError(f"item {item} cannot be done (pid {os.getpid()})")
+    return item
+
+
+def test_an_item_raising_in_a_child_raises_here(two_cores: None) -> None:
+    with pytest.raises(ValueError, match=f"item 3 cannot be done \\(pid {os.getpid()}\\)"):
+        cores.fork_map(_fails_in_child, list(range(8)))
+
+
+def _warns(item: int, ctx: object) -> int:
+    warnings.warn(f"careful with {item}", RuntimeWarning, stacklevel=1)
+    return item
+
+
+def test_a_childs_python_warnings_are_issued_here(two_cores: None) -> None:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert cores.fork_map(_warns, list(range(6))) == list(range(6))
+    assert sorted(str(w.message) for w in caught) == [f"careful with {i}" for i in range(6)]
