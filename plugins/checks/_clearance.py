@@ -49,6 +49,8 @@ class Clearance:
     robot_from_cloud : 4×4 (mm) mapping the cloud into the robot frame of the
         poses; None when the cloud is already in it. Only the points near the
         region are mapped.
+    background : build on a second thread from the start (below); False: on the first
+        query, in its thread (for a caller that forks: no other thread may run then).
     """
 
     def __init__(
@@ -57,18 +59,20 @@ class Clearance:
         gun: GunShape,
         region_mm: FloatArray,
         robot_from_cloud: FloatArray | None = None,
+        background: bool = True,
     ) -> None:
         self.gun = gun
         self._points: FloatArray | None = None
         self._tree: cKDTree | None = None
-        # Cropping, thinning and the tree are numpy sorts and scipy C++ that release the
-        # GIL: built on a second thread while the caller solves the first seam's IK
-        # (Python and Pinocchio); the first query waits for it.
-        self._build = threading.Thread(
-            target=self._prepare, args=(points, region_mm, robot_from_cloud), daemon=True
-        )
         self._failed: BaseException | None = None
-        self._build.start()
+        self._args = (points, region_mm, robot_from_cloud)
+        self._build: threading.Thread | None = None
+        if background:
+            # Cropping, thinning and the tree are numpy sorts and scipy C++ that release
+            # the GIL: built on a second thread while the caller solves the first seam's
+            # IK (Python and Pinocchio); the first query waits for it.
+            self._build = threading.Thread(target=self._prepare, args=self._args, daemon=True)
+            self._build.start()
 
     def _prepare(
         self, points: FloatArray, region_mm: FloatArray, robot_from_cloud: FloatArray | None
@@ -105,7 +109,10 @@ class Clearance:
         return self._tree
 
     def _ready(self) -> None:
-        self._build.join()
+        if self._build is not None:
+            self._build.join()
+        elif self._points is None and self._failed is None:
+            self._prepare(*self._args)
         if self._failed is not None:
             raise self._failed
 

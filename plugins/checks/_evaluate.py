@@ -7,7 +7,7 @@ stretch reads as one finding with its extent visible in the joint plot.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -220,15 +220,30 @@ def evaluate_seam(
         roles=roles,
     )
     if clearance_mm is not None:
-        fails += failures_of(
-            "collision",
-            clearance_mm < p.min_clearance_mm,
-            clearance_mm,
-            p.min_clearance_mm,
-            sid,
-            s,
-            quantity="clearance",
-            unit="mm",
-            roles=roles,
-        )
+        fails += clearance_failures(clearance_mm, path, p)
     return SeamVerdict(q_deg, margin, joints.manipulability, ratio, clearance_mm, ok, fails)
+
+
+def clearance_failures(clearance_mm: FloatArray, path: Any, p: Any) -> list[CheckFailure]:
+    """Failures where the gun comes closer to the panel than ``p.min_clearance_mm``: the
+    last test of ``evaluate_seam``, the only one that needs the clearance."""
+    return failures_of(
+        "collision",
+        clearance_mm < p.min_clearance_mm,
+        clearance_mm,
+        p.min_clearance_mm,
+        path.seam_id,
+        np.asarray(path.s_mm),
+        quantity="clearance",
+        unit="mm",
+        roles=tuple(path.roles),
+    )
+
+
+def with_clearance(
+    verdict: SeamVerdict, clearance_mm: FloatArray, path: Any, p: Any
+) -> SeamVerdict:
+    """``verdict`` from ``evaluate_seam(..., None, p)`` as ``evaluate_seam`` gives it with
+    ``clearance_mm``: the same tests, then the clearance's."""
+    failures = [*verdict.failures, *clearance_failures(clearance_mm, path, p)]
+    return replace(verdict, clearance_mm=clearance_mm, failures=failures)

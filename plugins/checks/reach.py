@@ -30,7 +30,12 @@ from typing import Any
 import numpy as np
 from gluekit_plugins.checks._clearance import Clearance, GunShape
 from gluekit_plugins.checks._configure import pose_margins, seam_joints, solve_path
-from gluekit_plugins.checks._evaluate import SeamVerdict, evaluate_seam, failures_of
+from gluekit_plugins.checks._evaluate import (
+    SeamVerdict,
+    evaluate_seam,
+    failures_of,
+    with_clearance,
+)
 from gluekit_plugins.checks._kin import Arm
 from gluekit_plugins.checks._rail import (
     Rails,
@@ -233,7 +238,9 @@ def _readback_failures(path: ToolPath, rb: np.ndarray, p: ReachParams) -> list[C
     )
 
 
-def _clearance(ctx: Any, checked: list[np.ndarray], p: ReachParams) -> Clearance | None:
+def _clearance(
+    ctx: Any, checked: list[np.ndarray], p: ReachParams, background: bool = True
+) -> Clearance | None:
     cloud = getattr(ctx, "cloud", None)
     if cloud is None or len(cloud) == 0:
         ctx.warn("no scan cloud in the context: gun clearance not checked")
@@ -257,7 +264,8 @@ def _clearance(ctx: Any, checked: list[np.ndarray], p: ReachParams) -> Clearance
         voxel_mm=p.clearance_voxel_mm,
     )
     pos = np.concatenate([c[:, :3, 3] for c in checked]) if checked else np.zeros((1, 3))
-    return Clearance(pts, gun, np.stack([pos.min(axis=0), pos.max(axis=0)]), robot_from_cloud)
+    region = np.stack([pos.min(axis=0), pos.max(axis=0)])
+    return Clearance(pts, gun, region, robot_from_cloud, background)
 
 
 def _summary(
@@ -399,35 +407,42 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
         use_rb = rb is not None and rb.shape == path.poses.shape
         checked.append(rb if use_rb else np.asarray(path.poses))
         sources[path.key] = "readback" if use_rb else "plan"
-    clearance = _clearance(ctx, checked, params) if paths else None
-    if clearance is not None:
-        clearance.tree  # noqa: B018 - built (its thread done) before the seams are split
+    # built on first use, by whichever process takes the clearance job below
+    clearance = _clearance(ctx, checked, params, background=False) if paths else None
+    todo = [(path, poses) for path, poses in zip(paths, checked, strict=True) if len(poses)]
 
-    def seam(item: tuple[ToolPath, np.ndarray], sub: Any) -> tuple:
-        path, poses = item
+    def seam(path: ToolPath, poses: np.ndarray, sub: Any) -> tuple:
+        """The seam's tests but the clearance's (``with_clearance`` adds them)."""
         from_rb = sources[path.key] == "readback"
         e, fails = _reading(rails, path, from_rb, tracks, params)
         arm, seen = carried(rails, e, poses)  # seen: as the base sees them (moving track)
         joints, more = seam_joints(
             arm, path, seen, configs.get(path.key), from_rb, settings, params, sub
         )
-        clear = clearance(poses) if clearance is not None else None
-        verdict = evaluate_seam(arm, joints, poses, path, clear, params)
+        verdict = evaluate_seam(arm, joints, poses, path, None, params)
         if e is not None:
             tol = params.readback_tol_mm + params.ik_tol_mm
             fails += chain_failures(rails, path, e, joints.q, poses, joints.ok, tol)
             fails += track_speed_failures(path, e, poses, rails.track)
         spin: dict[str, float | None] = {}
-        _spin_note(arm, seen, path, verdict, settings, params, sub, spin)
-        return verdict, fails + more + verdict.failures, spin
+        _spin_note(arm, seen, path, verdict, settings, params, sub, spin)  # kinematic only
+        return verdict, fails + more, spin
+
+    def job(i: int, sub: Any) -> Any:
+        """Job 0: every seam's clearance (the cloud's tree built once); job i: seam i - 1."""
+        if i == 0:
+            return None if clearance is None else [clearance(poses) for _, poses in todo]
+        return seam(*todo[i - 1], sub)
 
     arm = rails.at(None)
-    todo = [(path, poses) for path, poses in zip(paths, checked, strict=True) if len(poses)]
+    clear, *seams = fork_map(job, range(len(todo) + 1), ctx)
     verdicts: dict[str, SeamVerdict] = {}
     spins: dict[str, float | None] = {}
-    for (path, _), (verdict, fails, spin) in zip(todo, fork_map(seam, todo, ctx), strict=True):
+    for k, ((path, _), (verdict, fails, spin)) in enumerate(zip(todo, seams, strict=True)):
+        if clear is not None:
+            verdict = with_clearance(verdict, clear[k], path, params)
         verdicts[path.key] = verdict
-        failures += fails
+        failures += fails + verdict.failures
         spins.update(spin)
     if not verdicts:
         return CheckReport(name="reach", passed=not failures, failures=tuple(failures))
