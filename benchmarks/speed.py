@@ -46,6 +46,9 @@ Usage: ``python benchmarks/speed.py [--points 5e6 | --scan PLY] [--no-paper]
 
 from __future__ import annotations
 
+import gluekit  # noqa: F401 - first, before numpy: one OpenBLAS thread, as `gluekit run` has
+
+# isort: split
 import argparse
 import hashlib
 import json

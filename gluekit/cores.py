@@ -7,6 +7,7 @@ may fork to use them (``fork_workers``).
 
 from __future__ import annotations
 
+import gc
 import logging
 import multiprocessing as mp
 import os
@@ -79,7 +80,11 @@ def fork_map(fn: Callable[[T, Any], R], items: Sequence[T], ctx: Any = None) -> 
         sub = None if ctx is None else replace(ctx, messages=[], logger=_QUIET)
         return fn(items[i], sub), ([] if sub is None else sub.messages)
 
-    children = [_start_child(fork, claim, one) for _ in range(n - 1)]
+    gc.freeze()  # the children's collections leave the objects as they are: no page copies
+    try:
+        children = [_start_child(fork, claim, one) for _ in range(n - 1)]
+    finally:
+        gc.unfreeze()
     done: dict[int, tuple[Any, list[Any]]] = {}
     try:
         while (i := claim()) is not None:
