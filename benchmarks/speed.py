@@ -40,6 +40,24 @@ Before/after on the same scans, one process at a time beside other work (commit 
 one core, so the two-core parts — fits, KD-tree queries and builds, cube keys — were
 not measured free). The 60 s target needs the 84 CPU s halved even with both cores.
 
+Measured 2026-12-25, the 5 M-point speed panel (``--no-paper --scan PLY``, 4.99 M
+points, 2.77 M after the filters), commit 2328cc7 → d320d34 (same seams, verdicts,
+reasons, programs and report scene; result.json differs only in 508 skin/wall normal
+components and one fit RMS, by ≤ 2.3e-16: the one-OpenBLAS-thread change). This
+environment sets PYTHONDONTWRITEBYTECODE=1, so every run recompiled gluekit's own sources
+(~0.3 s; with ``python -m compileall gluekit plugins`` run once the rest is that much
+less). Before, at load 0.7 (the only quiet minute of the day): 10.6 s wall, 13.6 CPU s.
+Four alternating runs each at load 3.9-5.9 (median; CPU s per stage, base → new):
+load 0.48 → 0.46, voxel 0.57 → 0.55, outliers 2.02 → 1.38, extract 5.65 → 4.55, fit
+0.33 → 0.32, acceptance 0.15 → 0.16, solve 0.41 → 0.46, post 0.28 → 0.28, reach check
+1.46 → 1.29, report 0.43 → 0.25, the rest (start-up, imports, writing) 2.46 → 1.98;
+whole process 14.3 → 11.9 CPU s (13.3-15.0 → 10.7-13.5), 21.9 → 17.9 s wall, peak
+481 → 454 MB. With bytecode compiled, two runs each at load 3.9-4.8: 11.5 → 10.0 CPU s,
+13.6 → 9.8 s wall. At these loads the process got well under one core, so the wall times
+say little and the two-core parts (fits, reach-check jobs, KD-tree build beside the
+cubes) were not measured free; an idle run remains to be measured. The 5 s target is
+not met: the CPU left is ~10 s, about 1 s of it imports (scipy alone 0.4 s).
+
 Usage: ``python benchmarks/speed.py [--points 5e6 | --scan PLY] [--no-paper]
 [--paper-timeout 1800] [--one-core] [--full-size [--sizes 5,10,20,40] [--cache DIR]]``.
 """
