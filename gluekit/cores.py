@@ -129,8 +129,8 @@ def _child(claim: Callable[[], int | None], one: Callable, conn: Any) -> None:
             with warnings.catch_warnings(record=True) as caught:
                 value = one(i)
             out.append((i, value, [(w.message, w.category, w.filename, w.lineno) for w in caught]))
-    except Exception:  # the parent redoes the item and raises its error
-        pass
+    except BaseException:  # the parent redoes the item and raises its error
+        pass  # (or is interrupted too): a child says nothing itself
     finally:
         try:
             conn.send(out)
