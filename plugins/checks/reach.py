@@ -367,14 +367,17 @@ def solve(paths: list[ToolPath], params: ReachParams, ctx: Any) -> list[ToolPath
     rails, settings = setup
     lim = (params.joint_margin_deg, params.min_manipulability)
 
-    def one(p: ToolPath, _ctx: Any) -> ToolPath:
-        if not len(p.s_mm):
-            return p
-        arm, seen = on_carriage(rails, p)  # the pose as the base sees it on a moving track
-        return replace(solve_path(arm, seen, settings, *lim), poses=p.poses)
+    # the pose as the base sees it on a moving track; the arms built here, once, before
+    # the paths are split among processes
+    seen = [on_carriage(rails, p) if len(p.s_mm) else None for p in paths]
 
-    rails.at(None)  # the fixed arm built once, before the paths are split among processes
-    return fork_map(one, paths)
+    def one(i: int, _ctx: Any) -> ToolPath:
+        if seen[i] is None:
+            return paths[i]
+        arm, local = seen[i]
+        return replace(solve_path(arm, local, settings, *lim), poses=paths[i].poses)
+
+    return fork_map(one, range(len(paths)))
 
 
 def margins(
@@ -411,11 +414,18 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
     clearance = _clearance(ctx, checked, params, background=False) if paths else None
     todo = [(path, poses) for path, poses in zip(paths, checked, strict=True) if len(poses)]
 
-    def seam(path: ToolPath, poses: np.ndarray, sub: Any) -> tuple:
+    # per seam: the track reading checked and its failures, the arm (built here, once) and
+    # the poses as the base sees them (moving track)
+    views = []
+    for path, poses in todo:
+        e, fails = _reading(rails, path, sources[path.key] == "readback", tracks, params)
+        views.append((e, fails, *carried(rails, e, poses)))
+
+    def seam(k: int, sub: Any) -> tuple:
         """The seam's tests but the clearance's (``with_clearance`` adds them)."""
+        (path, poses), (e, fails, arm, seen) = todo[k], views[k]
         from_rb = sources[path.key] == "readback"
-        e, fails = _reading(rails, path, from_rb, tracks, params)
-        arm, seen = carried(rails, e, poses)  # seen: as the base sees them (moving track)
+        fails = list(fails)
         joints, more = seam_joints(
             arm, path, seen, configs.get(path.key), from_rb, settings, params, sub
         )
@@ -432,7 +442,7 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
         """Job 0: every seam's clearance (the cloud's tree built once); job i: seam i - 1."""
         if i == 0:
             return None if clearance is None else [clearance(poses) for _, poses in todo]
-        return seam(*todo[i - 1], sub)
+        return seam(i - 1, sub)
 
     arm = rails.at(None)
     clear, *seams = fork_map(job, range(len(todo) + 1), ctx)
