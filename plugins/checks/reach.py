@@ -19,6 +19,10 @@ written configuration.
 Frames: tool paths and readback are ``robot_from_tcp`` (mm), robot frame =
 the cell's world; ``world_from_base`` places the controller's base frame
 in it. The cloud (scan frame) is mapped with ``robot_from_tracker``.
+
+Both halves use the cores this process may (``gluekit.api.fork_map``): the solve per
+path, the check per seam with the gun clearance of every pose as one more job beside
+the seams (its KD-tree built once; a seam's other tests do not need it).
 """
 
 from __future__ import annotations
