@@ -41,22 +41,23 @@ one core, so the two-core parts — fits, KD-tree queries and builds, cube keys 
 not measured free). The 60 s target needs the 84 CPU s halved even with both cores.
 
 Measured 2026-12-25, the 5 M-point speed panel (``--no-paper --scan PLY``, 4.99 M
-points, 2.77 M after the filters), commit 2328cc7 → d320d34 (same seams, verdicts,
-reasons, programs and report scene; result.json differs only in 508 skin/wall normal
-components and one fit RMS, by ≤ 2.3e-16: the one-OpenBLAS-thread change). This
-environment sets PYTHONDONTWRITEBYTECODE=1, so every run recompiled gluekit's own sources
-(~0.3 s; with ``python -m compileall gluekit plugins`` run once the rest is that much
-less). Before, at load 0.7 (the only quiet minute of the day): 10.6 s wall, 13.6 CPU s.
-Four alternating runs each at load 3.9-5.9 (median; CPU s per stage, base → new):
-load 0.48 → 0.46, voxel 0.57 → 0.55, outliers 2.02 → 1.38, extract 5.65 → 4.55, fit
-0.33 → 0.32, acceptance 0.15 → 0.16, solve 0.41 → 0.46, post 0.28 → 0.28, reach check
-1.46 → 1.29, report 0.43 → 0.25, the rest (start-up, imports, writing) 2.46 → 1.98;
-whole process 14.3 → 11.9 CPU s (13.3-15.0 → 10.7-13.5), 21.9 → 17.9 s wall, peak
-481 → 454 MB. With bytecode compiled, two runs each at load 3.9-4.8: 11.5 → 10.0 CPU s,
-13.6 → 9.8 s wall. At these loads the process got well under one core, so the wall times
-say little and the two-core parts (fits, reach-check jobs, KD-tree build beside the
-cubes) were not measured free; an idle run remains to be measured. The 5 s target is
-not met: the CPU left is ~10 s, about 1 s of it imports (scipy alone 0.4 s).
+points, 2.77 M after the filters), commit 2328cc7 → d8eefee, alternating runs (same
+seams, verdicts, reasons, programs and report scene, also with the track and stations
+cells; result.json differs only in 508 skin/wall normal components and one fit RMS, by
+≤ 2.3e-16: the one-OpenBLAS-thread change). This environment sets
+PYTHONDONTWRITEBYTECODE=1, so every run recompiled gluekit's own sources (~0.3 s; with
+``python -m compileall gluekit plugins`` run once the rest is that much less). Three
+runs each at load 1.7-2.1 (median; CPU s per stage, base → new): load 0.41 → 0.20,
+voxel 0.48 → 0.50, outliers 1.52 → 1.14, extract 4.57 → 4.02, fit 0.28 → 0.28,
+acceptance 0.15 → 0.14, solve 0.40 → 0.37, post 0.26 → 0.25, reach check 1.21 → 1.08
+(0.94 → 0.62 s wall), report 0.48 → 0.24, the rest (start-up, imports, writing)
+2.05 → 1.72; whole process 11.6 → 10.1 CPU s (11.4-12.3 → 9.8-10.9), 9.8 → 9.3 s wall
+(9.4-10.0 → 8.2-9.9), peak 481 → 459 MB. At load 3.9-5.9 (four runs each, d320d34):
+14.3 → 11.9 CPU s, 21.9 → 17.9 s wall; the forked parts' CPU time varies most there
+(extract 3.9-5.8 CPU s), so compare medians. No run was on an idle machine (before:
+10.6 s wall, 13.6 CPU s at load 0.7, the day's only quiet minute). The 5 s target is
+not met: ~10 CPU s are left, about 1 s of them imports (scipy alone 0.4 s) and 4 s the
+extractor, of which the fits use both cores.
 
 Usage: ``python benchmarks/speed.py [--points 5e6 | --scan PLY] [--no-paper]
 [--paper-timeout 1800] [--one-core] [--full-size [--sizes 5,10,20,40] [--cache DIR]]``.
