@@ -19,6 +19,10 @@ written configuration.
 Frames: tool paths and readback are ``robot_from_tcp`` (mm), robot frame =
 the cell's world; ``world_from_base`` places the controller's base frame
 in it. The cloud (scan frame) is mapped with ``robot_from_tracker``.
+
+Both halves use the cores this process may (``gluekit.api.fork_map``): the solve per
+path, the check per seam with the gun clearance of every pose as one more job beside
+the seams (its KD-tree built once; a seam's other tests do not need it).
 """
 
 from __future__ import annotations
@@ -30,7 +34,12 @@ from typing import Any
 import numpy as np
 from gluekit_plugins.checks._clearance import Clearance, GunShape
 from gluekit_plugins.checks._configure import pose_margins, seam_joints, solve_path
-from gluekit_plugins.checks._evaluate import SeamVerdict, evaluate_seam, failures_of
+from gluekit_plugins.checks._evaluate import (
+    SeamVerdict,
+    evaluate_seam,
+    failures_of,
+    with_clearance,
+)
 from gluekit_plugins.checks._kin import Arm
 from gluekit_plugins.checks._rail import (
     Rails,
@@ -61,6 +70,7 @@ from gluekit.api import (
     StageError,
     ToolPath,
     calibration_transform,
+    fork_map,
 )
 
 
@@ -232,7 +242,9 @@ def _readback_failures(path: ToolPath, rb: np.ndarray, p: ReachParams) -> list[C
     )
 
 
-def _clearance(ctx: Any, checked: list[np.ndarray], p: ReachParams) -> Clearance | None:
+def _clearance(
+    ctx: Any, checked: list[np.ndarray], p: ReachParams, background: bool = True
+) -> Clearance | None:
     cloud = getattr(ctx, "cloud", None)
     if cloud is None or len(cloud) == 0:
         ctx.warn("no scan cloud in the context: gun clearance not checked")
@@ -256,7 +268,8 @@ def _clearance(ctx: Any, checked: list[np.ndarray], p: ReachParams) -> Clearance
         voxel_mm=p.clearance_voxel_mm,
     )
     pos = np.concatenate([c[:, :3, 3] for c in checked]) if checked else np.zeros((1, 3))
-    return Clearance(pts, gun, np.stack([pos.min(axis=0), pos.max(axis=0)]), robot_from_cloud)
+    region = np.stack([pos.min(axis=0), pos.max(axis=0)])
+    return Clearance(pts, gun, region, robot_from_cloud, background)
 
 
 def _summary(
@@ -357,14 +370,18 @@ def solve(paths: list[ToolPath], params: ReachParams, ctx: Any) -> list[ToolPath
         return paths
     rails, settings = setup
     lim = (params.joint_margin_deg, params.min_manipulability)
-    out = []
-    for p in paths:
-        if not len(p.s_mm):
-            out.append(p)
-            continue
-        arm, seen = on_carriage(rails, p)  # the pose as the base sees it on a moving track
-        out.append(replace(solve_path(arm, seen, settings, *lim), poses=p.poses))
-    return out
+
+    # the pose as the base sees it on a moving track; the arms built here, once, before
+    # the paths are split among processes
+    seen = [on_carriage(rails, p) if len(p.s_mm) else None for p in paths]
+
+    def one(i: int, _ctx: Any) -> ToolPath:
+        if seen[i] is None:
+            return paths[i]
+        arm, local = seen[i]
+        return replace(solve_path(arm, local, settings, *lim), poses=paths[i].poses)
+
+    return fork_map(one, range(len(paths)))
 
 
 def margins(
@@ -397,28 +414,50 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
         use_rb = rb is not None and rb.shape == path.poses.shape
         checked.append(rb if use_rb else np.asarray(path.poses))
         sources[path.key] = "readback" if use_rb else "plan"
-    clearance = _clearance(ctx, checked, params) if paths else None
-    verdicts: dict[str, SeamVerdict] = {}
-    spins: dict[str, float | None] = {}
-    arm = rails.at(None)
-    for path, poses in zip(paths, checked, strict=True):
-        if poses.shape[0] == 0:
-            continue
+    # built on first use, by whichever process takes the clearance job below
+    clearance = _clearance(ctx, checked, params, background=False) if paths else None
+    todo = [(path, poses) for path, poses in zip(paths, checked, strict=True) if len(poses)]
+
+    # per seam: the track reading checked and its failures, the arm (built here, once) and
+    # the poses as the base sees them (moving track)
+    views = []
+    for path, poses in todo:
+        e, fails = _reading(rails, path, sources[path.key] == "readback", tracks, params)
+        views.append((e, fails, *carried(rails, e, poses)))
+
+    def seam(k: int, sub: Any) -> tuple:
+        """The seam's tests but the clearance's (``with_clearance`` adds them)."""
+        (path, poses), (e, fails, arm, seen) = todo[k], views[k]
         from_rb = sources[path.key] == "readback"
-        e, fails = _reading(rails, path, from_rb, tracks, params)
-        arm, seen = carried(rails, e, poses)  # seen: as the base sees them (moving track)
+        fails = list(fails)
         joints, more = seam_joints(
-            arm, path, seen, configs.get(path.key), from_rb, settings, params, ctx
+            arm, path, seen, configs.get(path.key), from_rb, settings, params, sub
         )
-        clear = clearance(poses) if clearance is not None else None
-        verdict = evaluate_seam(arm, joints, poses, path, clear, params)
+        verdict = evaluate_seam(arm, joints, poses, path, None, params)
         if e is not None:
             tol = params.readback_tol_mm + params.ik_tol_mm
             fails += chain_failures(rails, path, e, joints.q, poses, joints.ok, tol)
             fails += track_speed_failures(path, e, poses, rails.track)
+        spin: dict[str, float | None] = {}
+        _spin_note(arm, seen, path, verdict, settings, params, sub, spin)  # kinematic only
+        return verdict, fails + more, spin
+
+    def job(i: int, sub: Any) -> Any:
+        """Job 0: every seam's clearance (the cloud's tree built once); job i: seam i - 1."""
+        if i == 0:
+            return None if clearance is None else [clearance(poses) for _, poses in todo]
+        return seam(i - 1, sub)
+
+    arm = rails.at(None)
+    clear, *seams = fork_map(job, range(len(todo) + 1), ctx)
+    verdicts: dict[str, SeamVerdict] = {}
+    spins: dict[str, float | None] = {}
+    for k, ((path, _), (verdict, fails, spin)) in enumerate(zip(todo, seams, strict=True)):
+        if clear is not None:
+            verdict = with_clearance(verdict, clear[k], path, params)
         verdicts[path.key] = verdict
-        failures += fails + more + verdict.failures
-        _spin_note(arm, seen, path, verdict, settings, params, ctx, spins)
+        failures += fails + verdict.failures
+        spins.update(spin)
     if not verdicts:
         return CheckReport(name="reach", passed=not failures, failures=tuple(failures))
     metrics, series = _summary(arm, verdicts, sources, spins)
