@@ -28,11 +28,28 @@ def _work(item: int, ctx: RunContext | None) -> tuple[int, int]:
     return item * item, os.getpid()
 
 
+#: set by a forked child once it has done an item; the parent's items wait for it, so the
+#: test does not depend on how fast a child starts (the parent could otherwise take every
+#: item of a quick map before the child runs: both processes would not be seen working)
+_PARENT = os.getpid()
+_A_CHILD_WORKED = cores.mp.get_context("fork").Event() if hasattr(os, "fork") else None
+
+
+def _work_beside_a_child(item: int, ctx: RunContext | None) -> tuple[int, int]:
+    """``_work``, the parent's items only once a child has done one."""
+    assert _A_CHILD_WORKED is not None
+    if os.getpid() != _PARENT:
+        _A_CHILD_WORKED.set()
+    else:
+        _A_CHILD_WORKED.wait(timeout=60.0)
+    return _work(item, ctx)
+
+
 def test_results_and_messages_in_item_order(two_cores: None, caplog) -> None:
     ctx = RunContext(stage="check[0]:reach")
     items = list(range(40))
     with caplog.at_level(logging.WARNING, logger="gluekit"):
-        out = cores.fork_map(_work, items, ctx)
+        out = cores.fork_map(_work_beside_a_child, items, ctx)
     assert [v for v, _ in out] == [i * i for i in items]
     assert len({pid for _, pid in out}) == 2  # both processes took items
     expected = [f"item {i} is odd" for i in items if i % 2]
