@@ -48,13 +48,19 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from gluekit_plugins.nominal._evidence import Evidence, summarize
 from gluekit_plugins.nominal._geometry import Polylines
-from gluekit_plugins.nominal.layout import NominalParams
+from gluekit_plugins.nominal.layout import NominalParams, compare
 from gluekit_plugins.nominal.layout import plugin as nominal
 from gluekit_plugins.nominal.layout import symmetry as seams_symmetry
 from gluekit_plugins.sim import PanelSpec, ScannerSpec, SkinSpec, StringerSpec, simulate_panel
 from gluekit_plugins.sim.geometry import PanelShape, outline_of, stringer_centres
-from gluekit_plugins.sim.nominal import design_spec, nominal_seams
+from gluekit_plugins.sim.nominal import (
+    design_outline,
+    design_sections,
+    design_spec,
+    nominal_seams,
+)
 from scipy.spatial import cKDTree
 
 from gluekit.api import RunContext, apply_transform
@@ -64,8 +70,17 @@ REPO = Path(__file__).resolve().parents[1]
 RECIPE = REPO / "recipes" / "stringer-panel.yaml"
 PROFILES = ("z", "l", "t", "j", "hat")
 CACHE_VERSION = 2
+EVIDENCE_VERSION = 1
 #: auto-placement modes: name → (normal columns, kind column) in the design CSV
-MODES = {"kinds": (True, True), "normals": (True, False), "positions": (False, False)}
+MODES = {
+    "evidence": (True, True),
+    "kinds": (True, True),
+    "normals": (True, False),
+    "positions": (False, False),
+}
+#: the mode whose file also has the simulator's skin outline and seam sections, and
+#: whose run gets the cloud's evidence (``cloud_evidence``)
+EVIDENCE_MODE = "evidence"
 SAME_MM = 0.5
 
 
@@ -177,20 +192,31 @@ def design_normals(spec: PanelSpec) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def nominal_csv_with_normals(spec: PanelSpec, normals: bool, kinds: bool = False) -> str:
-    """The simulator's ``<stem>.nominal.csv`` (part frame), optionally with normal columns
-    and the design seam kinds (``kind``: web or step, as the simulator's profiles make)."""
+def nominal_csv_with_normals(
+    spec: PanelSpec, normals: bool, kinds: bool = False, evidence: bool = False
+) -> str:
+    """The simulator's ``<stem>.nominal.csv`` (part frame), optionally with normal columns,
+    the design seam kinds (``kind``: web or step, as the simulator's profiles make) and
+    (``evidence``, needs ``kinds``) the seams' cross-sections and the skin outline rows
+    (``design_sections``, ``design_outline``)."""
     shift = np.array([spec.skin.length_mm / 2.0, 0.0, 0.0])
     extra = design_normals(spec) if normals else {}
     head = "seam,x,y,z" + (",skin_nx,skin_ny,skin_nz,wall_nx,wall_ny,wall_nz" if normals else "")
-    rows = [head + (",kind" if kinds else "")]
+    rows = [head + (",kind" if kinds else "") + (",wall_mm,flange_mm,height_mm" if evidence else "")]
+    sections = design_sections(spec) if evidence else {}
     for c in nominal_seams(spec):
         cols = [c.points + shift]
         if normals:
             cols += list(extra[c.id])
         tail = f",{c.kind}" if kinds else ""
+        if evidence:
+            tail += "," + ",".join("" if not np.isfinite(v) else f"{v:.3f}" for v in sections[c.id])
         for v in np.hstack(cols):
             rows.append(c.id + "," + ",".join(f"{x:.6f}" for x in v) + tail)
+    if evidence:
+        blank = ",,,,,," if normals else ""
+        for x, y, z in design_outline(spec):
+            rows.append(f"skin-edge,{x:.6f},{y:.6f},{z:.6f}{blank},edge,,,")
     return "\n".join(rows) + "\n"
 
 
@@ -282,6 +308,26 @@ def simulate_and_fit(seed: int, cache: Path) -> dict:
     return out
 
 
+def cloud_evidence(seed: int, cache: Path) -> Evidence | None:
+    """The nominal plugin's cloud evidence (``_evidence.summarize``) of one panel: the
+    scan simulated and filtered again (same seed, same cloud as ``simulate_and_fit``),
+    summarised for the cached curves; cached by seed next to them."""
+    path = cache / f"v{CACHE_VERSION}-{seed}.evidence-v{EVIDENCE_VERSION}.pkl"
+    if path.exists():
+        return pickle.loads(path.read_bytes())
+    panel = simulate_and_fit(seed, cache)
+    cloud = simulate_panel(panel["spec"]).to_cloud()
+    ctx = RunContext()
+    for kind, plug, params in _recipe_plugins():
+        if kind == "filter":
+            cloud = plug.run(cloud, params, ctx)
+    out = summarize(cloud, panel["curves"])
+    tmp = path.with_suffix(".tmp")
+    tmp.write_bytes(pickle.dumps(out))
+    tmp.replace(path)
+    return out
+
+
 def true_ids(curves: list, truth: dict) -> dict[str, str | None]:
     """Found curve id → the truth seam within 0.5 mm of its median sample (None: false seam)."""
     seams = [(t["id"], np.asarray(t["points"])) for t in truth["seams"]]
@@ -342,8 +388,8 @@ def judge(report, ids: dict[str, str | None], designed: set[str]) -> str:
     return verdict
 
 
-def evaluate(panel: dict, folder: Path) -> dict:
-    """Run nominal.layout three ways on one fitted panel; what the table needs."""
+def evaluate(panel: dict, folder: Path, cache: Path) -> dict:
+    """Run nominal.layout four ways on one fitted panel; what the table needs."""
     spec, truth, curves = panel["spec"], panel["truth"], panel["curves"]
     ids = true_ids(curves, truth)
     designed = set(truth["nominal"]["seams"])
@@ -351,12 +397,19 @@ def evaluate(panel: dict, folder: Path) -> dict:
     row["panel_symmetric"] = whole_panel_symmetric(spec)
     for mode, (normals, kinds) in MODES.items():
         path = folder / f"{spec.name}-{mode}.csv"
-        path.write_text(nominal_csv_with_normals(spec, normals, kinds))
+        with_evidence = mode == EVIDENCE_MODE
+        path.write_text(nominal_csv_with_normals(spec, normals, kinds, with_evidence))
         params = NominalParams.model_validate({"seams": str(path)})
         if mode == "kinds":
             row["seams_symmetric"] = bool(seams_symmetry(params))
+        if with_evidence:
+            row["design_symmetric"] = bool(seams_symmetry(params))
+        evidence = cloud_evidence(panel["seed"], cache) if with_evidence else None
         t0 = time.process_time()  # CPU: the machine may be shared
-        rep = nominal.run(curves, params, RunContext())
+        if with_evidence:  # the cloud's evidence as ``run`` would measure it from ctx.cloud
+            rep = compare(curves, params, RunContext(), evidence)
+        else:
+            rep = nominal.run(curves, params, RunContext())
         row[mode] = judge(rep, ids, designed)
         row[f"{mode}_s"] = time.process_time() - t0
         row[f"{mode}_reason"] = rep.reasons[0] if rep.tracker_from_part is None else ""
@@ -454,16 +507,32 @@ def print_table(rows: list[dict]) -> None:
     print("-" * len(head))
     ambiguous = [r for r in rows if r["panel_symmetric"]]
     decidable = [r for r in rows if not r["panel_symmetric"]]
-    labels = {"kinds": "normals + kinds", "normals": "normals", "positions": "positions only"}
+    labels = {
+        "evidence": "+ outline + sections (cloud)",
+        "kinds": "normals + kinds",
+        "normals": "normals",
+        "positions": "positions only",
+    }
     for mode, label in labels.items():
         print(_auto_row(label, rows, mode, 34))
-        print(_auto_row("  whole panel symmetric (no method)", ambiguous, mode, 34))
+        print(_auto_row("  whole panel symmetric: refuse=ok", ambiguous, mode, 34))
         print(_auto_row("  decidable", decidable, mode, 34))
-        if mode == "kinds":
+        if mode in ("kinds", "evidence"):
             seams = [r for r in decidable if r["seams_symmetric"]]
             other = [r for r in decidable if not r["seams_symmetric"]]
             print(_auto_row("    seams symmetric (profile/skin)", seams, mode, 34))
             print(_auto_row("    seams not symmetric", other, mode, 34))
+    print(
+        "whole panel symmetric: no scan can tell (the design turned 180° explains the built "
+        "panel as well), so refusing is the right answer there; right% counts on decidable ones"
+    )
+    for mode, label in labels.items():
+        ok = sum(r[mode] == "right" for r in decidable)
+        ok += sum(r[mode].startswith("refused") for r in ambiguous)
+        print(
+            f"{label:34s} correct (right where decidable, refused where symmetric): "
+            f"{ok}/{n} = {_pct(ok, n).strip()}%"
+        )
     _deviation_rows(rows)
     ms, mr = (sum(r["missing"][k] for r in rows) for k in (0, 1))
     es, er = (sum(r["extra"][k] for r in rows) for k in (0, 1))
@@ -474,10 +543,12 @@ def print_table(rows: list[dict]) -> None:
         f"found seams reported unexpected: {er}/{es} ({pe} panels); design seams the extractor "
         f"missed (reported missing too): {sum(r['extractor_missed'] for r in rows)}"
     )
-    print("\nnormals + kinds, decidable panels with seams not symmetric that were not right:")
-    for r in decidable:
-        if not r["seams_symmetric"] and r["kinds"] != "right":
-            print(f"  #{r['seed']}: {r['kinds']}: {r['kinds_reason'][:200]}")
+    for mode in ("kinds", EVIDENCE_MODE):
+        print(f"\n{labels[mode]}, decidable panels that were not right:")
+        for r in decidable:
+            if r[mode] != "right":
+                what = "seams symmetric" if r["seams_symmetric"] else "seams not symmetric"
+                print(f"  #{r['seed']} ({what}): {r[mode]}: {r[f'{mode}_reason'][:220]}")
     for mode in MODES:
         wrong = [r["seed"] for r in rows if r[mode] == "wrong"]
         print(f"{mode}: wrong on panels {wrong}" if wrong else f"{mode}: wrong on no panel")
@@ -503,7 +574,8 @@ def main() -> None:
             file=sys.stderr,
         )
         t1 = time.perf_counter()
-        rows = list(pool.map(evaluate, panels, [folder] * len(panels)))
+        n = len(panels)
+        rows = list(pool.map(evaluate, panels, [folder] * n, [args.cache] * n))
     print_table(rows)
     cpu = sum(r[f"{m}_s"] for r in rows for m in MODES)
     print(

@@ -589,6 +589,12 @@ class NominalSeam:
         (``Curve.kind``): ``step`` at a foot-flange edge, ``web`` where a wall stands
         on the skin; None when the file does not say. Breaks symmetries that
         positions and normals alone leave (auto placement).
+    wall_mm, flange_mm, height_mm : optional design cross-section at the seam, as
+        seen from above (the section's upper envelope, inward across the stringer
+        from the seam): the height at the seam, how far inward it stays there
+        before rising, the stringer's highest point; NaN when the file does not
+        say (``flange_mm`` also when the section does not rise). Auto placement
+        compares them with the scan's (a 180° turn puts a toe where a heel was).
     """
 
     id: str
@@ -597,6 +603,9 @@ class NominalSeam:
     wall_normals: FloatArray | None = None
     line: int = 0
     kind: SeamKind | None = None
+    wall_mm: float = float("nan")
+    flange_mm: float = float("nan")
+    height_mm: float = float("nan")
 
     def __post_init__(self) -> None:
         pts = frozen_array(self.points, (None, 3), f"NominalSeam[{self.id}].points")
@@ -621,16 +630,33 @@ class NominalLayout:
 
     file : the file they were read from (absolute path as text).
     seams : in file order, ids unique.
+    outline : optional (K, 3) float64, mm, part frame: the skin's edge, a closed
+        polygon (last vertex joined to the first), K >= 3; None when the file
+        gives none. Auto placement rejects placements that put scanned skin
+        beyond it.
     """
 
     file: str
     seams: tuple[NominalSeam, ...]
+    outline: FloatArray | None = None
 
     def __post_init__(self) -> None:
         ids = [s.id for s in self.seams]
         if len(set(ids)) != len(ids):
             raise ValueError(f"NominalLayout[{self.file}]: duplicate seam ids")
         object.__setattr__(self, "seams", tuple(self.seams))
+        if self.outline is not None:
+            arr = frozen_array(self.outline, (None, 3), f"NominalLayout[{self.file}].outline")
+            if arr.shape[0] < 3:
+                raise ValueError(f"NominalLayout[{self.file}].outline: expected at least 3 points")
+            object.__setattr__(self, "outline", arr)
+
+    @property
+    def has_sections(self) -> bool:
+        """True when some seam gives a cross-section number."""
+        return any(
+            np.isfinite([s.wall_mm, s.flange_mm, s.height_mm]).any() for s in self.seams
+        )
 
     @property
     def has_normals(self) -> bool:

@@ -16,15 +16,31 @@ a seam; it lets auto placement tell apart layouts that positions and normals
 alone leave symmetric. A seam's rows are contiguous and ordered along it. Blank
 lines are skipped.
 
+Optional evidence for auto placement (what the seams alone do not carry):
+
+* columns ``wall_mm,flange_mm,height_mm``: the seam's design cross-section as seen
+  from above, inward across the stringer from the seam (``NominalSeam``): the height
+  at the seam (a foot flange's thickness at a step, the web's height at a web), how
+  far inward it stays at that height before rising (a foot's or heel's width), the
+  stringer's highest point; the same on every row of a seam, empty where unknown
+  (``flange_mm`` also when the section never rises); each in [0, 1000) mm.
+* rows whose ``kind`` is ``edge`` (needs the ``kind`` column): the skin's outline,
+  one closed polygon in order (the last vertex joins the first), at least 3
+  points, contiguous, one id (e.g. ``skin-edge``); only x, y, z are read (other
+  fields may be empty).
+
 JSON (``*.json``)::
 
     {"frame": "part", "units": "mm",
      "seams": [{"id": "s01-left-step", "points": [[x, y, z], ...],
                 "skin_normal": [nx, ny, nz], "wall_normal": [[nx, ny, nz], ...],
-                "kind": "step"}]}
+                "kind": "step", "wall_mm": 3.2, "flange_mm": 12.0, "height_mm": 19.6}],
+     "outline": [[x, y, z], ...]}
 
 ``skin_normal`` / ``wall_normal`` are optional: one vector for the whole seam or one
-per point; ``kind`` (optional) as the CSV column.
+per point; ``kind``, ``wall_mm``, ``flange_mm``, ``height_mm`` (optional, null:
+unknown) as the CSV columns; ``outline`` (optional) the skin's edge as the CSV's
+``edge`` rows.
 
 Checks: known columns/keys; numbers finite; normals of unit length (±10 %, then
 normalised); ids non-empty and unique, a CSV seam's rows contiguous; at least 2
@@ -53,7 +69,10 @@ SKIN = ("skin_nx", "skin_ny", "skin_nz")
 WALL = ("wall_nx", "wall_ny", "wall_nz")
 KIND = "kind"
 KINDS = ("web", "step")
-COLUMNS_TEXT = "seam,x,y,z then optionally " + ",".join((*SKIN, *WALL, KIND))
+EDGE = "edge"
+SECTION = ("wall_mm", "flange_mm", "height_mm")
+MAX_SECTION_MM = 1000.0
+COLUMNS_TEXT = "seam,x,y,z then optionally " + ",".join((*SKIN, *WALL, KIND, *SECTION))
 
 
 def resolve(path: str, base_dir: Any) -> Path:
@@ -82,14 +101,46 @@ def _load_layout(path: str, mtime_ns: int, size: int) -> NominalLayout:
         raise ValueError(f"{p}: cannot read the nominal file: {err}") from err
     if p.suffix.lower() == ".json":
         at = _JsonWhere(p, text)
-        seams = _json_seams(at)
+        seams, outline = _json_seams(at)
         _check_sizes(seams, lambda i: at.prefix(("seams", i)))
     elif p.suffix.lower() == ".csv":
-        seams = _csv_seams(p, text)
+        seams, outline = _csv_seams(p, text)
         _check_sizes(seams, lambda i: f"{p}:{seams[i].line}: ")
     else:
         raise ValueError(f"{p}: unknown nominal file type {p.suffix!r}; expected .csv or .json")
-    return NominalLayout(file=str(p), seams=tuple(seams))
+    return NominalLayout(file=str(p), seams=tuple(seams), outline=outline)
+
+
+def _outline(pts: np.ndarray) -> np.ndarray:
+    """The outline with repeated points dropped; ValueError unless it is a polygon
+    of at least 3 points spanning ``MIN_SPAN_MM``."""
+    keep = np.ones(len(pts), dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9
+    out = pts[keep]
+    if len(out) < 3:
+        raise ValueError(f"the outline has {len(out)} distinct point(s): at least 3 needed")
+    span = float(np.linalg.norm(out.max(axis=0) - out.min(axis=0)))
+    if span < MIN_SPAN_MM:
+        raise ValueError(
+            f"the outline spans only {span:.3g} mm: coordinates in metres? "
+            f"The file must be in mm (at least {MIN_SPAN_MM:g} mm)"
+        )
+    return out
+
+
+def _section_value(value: Any, name: str) -> float:
+    """A cross-section number (mm, in [0, ``MAX_SECTION_MM``)); None/empty: NaN."""
+    if value is None or (isinstance(value, str) and not value.strip()):
+        return float("nan")
+    if isinstance(value, bool):
+        raise ValueError(f"{name}: {value!r} is not a number")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: {value!r} is not a number") from None
+    if not (np.isfinite(v) and 0.0 <= v < MAX_SECTION_MM):
+        raise ValueError(f"{name} is {value!r}: expected mm in [0, {MAX_SECTION_MM:g})")
+    return v
 
 
 def _check_sizes(seams: list[NominalSeam], where: Any) -> None:
@@ -109,7 +160,15 @@ def _check_sizes(seams: list[NominalSeam], where: Any) -> None:
             )
 
 
-def _seam(sid: str, line: int, pts: Any, skin: Any, wall: Any, kind: Any = None) -> NominalSeam:
+def _seam(
+    sid: str,
+    line: int,
+    pts: Any,
+    skin: Any,
+    wall: Any,
+    kind: Any = None,
+    section: tuple[float, float, float] = (np.nan, np.nan, np.nan),
+) -> NominalSeam:
     """A seam with repeated consecutive points dropped; ValueError unless 2 points are left."""
     p = np.asarray(pts, dtype=float)
     keep = np.ones(len(p), dtype=bool)
@@ -118,8 +177,17 @@ def _seam(sid: str, line: int, pts: Any, skin: Any, wall: Any, kind: Any = None)
         raise ValueError(f"seam {sid!r} has {int(keep.sum())} distinct point(s): at least 2 needed")
     pick = [None if a is None else np.asarray(a, dtype=float)[keep] for a in (skin, wall)]
     pick = [None if a is None else a / np.linalg.norm(a, axis=1, keepdims=True) for a in pick]
+    wall_mm, flange_mm, height_mm = section
     return NominalSeam(
-        id=sid, points=p[keep], skin_normals=pick[0], wall_normals=pick[1], line=line, kind=kind
+        id=sid,
+        points=p[keep],
+        skin_normals=pick[0],
+        wall_normals=pick[1],
+        line=line,
+        kind=kind,
+        wall_mm=wall_mm,
+        flange_mm=flange_mm,
+        height_mm=height_mm,
     )
 
 
@@ -144,7 +212,7 @@ def _unit(vec: list[float], what: str) -> list[float]:
 
 def _csv_header(path: Path, header: list[str]) -> dict[str, int]:
     cols = [h.strip().lower() for h in header]
-    known = (*REQUIRED, *SKIN, *WALL, KIND)
+    known = (*REQUIRED, *SKIN, *WALL, KIND, *SECTION)
     for c in cols:
         if c not in known:
             raise ValueError(f"{path}:1: unknown column {c!r}; expected {COLUMNS_TEXT}")
@@ -222,8 +290,76 @@ def _check_units(
         )
 
 
-def _csv_seams(path: Path, text: str) -> list[NominalSeam]:
+def _csv_edge(
+    path: Path, rows: list[tuple[int, list[str]]], cols: dict[str, int]
+) -> tuple[list[tuple[int, list[str]]], np.ndarray | None]:
+    """The seam rows and the outline of the ``edge`` rows (None without any)."""
+    if KIND not in cols:
+        return rows, None
+    k = cols[KIND]
+    edge = [
+        i
+        for i, (_, r) in enumerate(rows)
+        if len(r) == len(cols) and r[k].strip().lower() == EDGE
+    ]
+    if not edge:
+        return rows, None
+    line = rows[edge[0]][0]
+    if edge != list(range(edge[0], edge[0] + len(edge))):
+        gap = next(rows[i][0] for i in range(edge[0], edge[-1]) if i not in edge)
+        raise ValueError(
+            f"{path}:{gap}: the outline's (kind edge) rows are not contiguous (from line "
+            f"{line}): one outline, its rows together"
+        )
+    ids = {rows[i][1][cols["seam"]].strip() for i in edge}
+    if len(ids) > 1:
+        raise ValueError(f"{path}:{line}: edge rows with ids {sorted(ids)}: one outline, one id")
+    pts = []
+    for i in edge:
+        ln, r = rows[i]
+        try:
+            xyz = [float(r[cols[c]]) for c in ("x", "y", "z")]
+        except ValueError:
+            raise ValueError(f"{path}:{ln}: outline point x,y,z must be numbers") from None
+        if not all(np.isfinite(xyz)):
+            raise ValueError(f"{path}:{ln}: outline point x,y,z must be finite")
+        pts.append(xyz)
+    try:
+        outline = _outline(np.array(pts))
+    except ValueError as err:
+        raise ValueError(f"{path}:{line}: {err}") from None
+    return [r for i, r in enumerate(rows) if i not in set(edge)], outline
+
+
+def _csv_section(
+    path: Path, rows: list[tuple[int, list[str]]], cols: dict[str, int], sid: str
+) -> tuple[float, float, float]:
+    """The seam's cross-section columns (NaN where absent or empty), alike on every row."""
+    out = []
+    for name in SECTION:
+        if name not in cols:
+            out.append(float("nan"))
+            continue
+        first: float | None = None
+        for line, row in rows:
+            try:
+                v = _section_value(row[cols[name]], name)
+            except ValueError as err:
+                raise ValueError(f"{path}:{line}: seam {sid!r}: {err}") from None
+            if first is not None and not (v == first or (np.isnan(v) and np.isnan(first))):
+                raise ValueError(
+                    f"{path}:{line}: seam {sid!r}: {name} {v:g} after {first:g}: one value per seam"
+                )
+            first = v
+        out.append(float("nan") if first is None else first)
+    return (out[0], out[1], out[2])
+
+
+def _csv_seams(path: Path, text: str) -> tuple[list[NominalSeam], np.ndarray | None]:
     cols, rows = _csv_rows(path, text)
+    rows, outline = _csv_edge(path, rows, cols)
+    if not rows:
+        raise ValueError(f"{path}:1: no seam rows, only the outline")
     vals = _csv_numbers(path, rows, cols)
     ids = [r[cols["seam"]].strip() for _, r in rows]
     blocks: dict[str, tuple[int, int]] = {}  # id → (first row, end row) in rows
@@ -250,11 +386,12 @@ def _csv_seams(path: Path, text: str) -> list[NominalSeam]:
         skin = v[:, 3:6] if has_skin else None
         wall = v[:, 6:9] if has_skin and has_wall else (v[:, 3:6] if has_wall else None)
         kind = _csv_kind(path, rows[a:b], cols, sid) if KIND in cols else None
+        section = _csv_section(path, rows[a:b], cols, sid)
         try:
-            out.append(_seam(sid, rows[a][0], v[:, :3], skin, wall, kind))
+            out.append(_seam(sid, rows[a][0], v[:, :3], skin, wall, kind, section))
         except ValueError as err:
             raise ValueError(f"{path}:{rows[a][0]}: {err}") from None
-    return out
+    return out, outline
 
 
 def _csv_kind(path: Path, rows: list[tuple[int, list[str]]], cols: dict[str, int], sid: str) -> str:
@@ -306,7 +443,7 @@ class _JsonWhere:
         return int(node.start_mark.line) + 1 if node is not None else 0
 
 
-def _json_seams(at: _JsonWhere) -> list[NominalSeam]:
+def _json_seams(at: _JsonWhere) -> tuple[list[NominalSeam], np.ndarray | None]:
     try:
         data = json.loads(at.text)
     except json.JSONDecodeError as err:
@@ -314,8 +451,8 @@ def _json_seams(at: _JsonWhere) -> list[NominalSeam]:
     if not isinstance(data, dict):
         raise at.fail((), 'expected an object {"frame": "part", "units": "mm", "seams": [...]}')
     for key in data:
-        if key not in ("frame", "units", "seams"):
-            raise at.fail((key,), "unknown key; expected frame, units, seams")
+        if key not in ("frame", "units", "seams", "outline"):
+            raise at.fail((key,), "unknown key; expected frame, units, seams, outline")
     if data.get("frame", "part") != "part":
         raise at.fail(("frame",), f"{data['frame']!r}: the design must be in the part frame")
     if data.get("units", "mm") != "mm":
@@ -332,7 +469,14 @@ def _json_seams(at: _JsonWhere) -> list[NominalSeam]:
             )
         first[seam.id] = i
         out.append(seam)
-    return out
+    outline = None
+    if data.get("outline") is not None:
+        pts = _json_vectors(at, ("outline",), data["outline"], None, unit=False)
+        try:
+            outline = _outline(pts)
+        except ValueError as err:
+            raise at.fail(("outline",), str(err)) from None
+    return out, outline
 
 
 def _json_vectors(
@@ -375,9 +519,11 @@ def _json_seam(at: _JsonWhere, i: int, entry: Any) -> NominalSeam:
     if not isinstance(entry, dict):
         raise at.fail(keys, 'expected {"id": ..., "points": [[x, y, z], ...]}')
     for key in entry:
-        if key not in ("id", "points", "skin_normal", "wall_normal", KIND):
+        if key not in ("id", "points", "skin_normal", "wall_normal", KIND, *SECTION):
             raise at.fail(
-                (*keys, key), "unknown key; expected id, points, skin_normal, wall_normal, kind"
+                (*keys, key),
+                "unknown key; expected id, points, skin_normal, wall_normal, kind, "
+                + ", ".join(SECTION),
             )
     sid = entry.get("id")
     if not isinstance(sid, str) or not sid.strip():
@@ -397,8 +543,16 @@ def _json_seam(at: _JsonWhere, i: int, entry: Any) -> NominalSeam:
             kind = _kind(entry[KIND], sid.strip())
         except ValueError as err:
             raise at.fail((*keys, KIND), str(err)) from None
+    section = []
+    for name in SECTION:
+        try:
+            section.append(_section_value(entry.get(name), name))
+        except ValueError as err:
+            raise at.fail((*keys, name), str(err)) from None
     try:
-        return _seam(sid.strip(), 0, pts, normals[0], normals[1], kind)
+        return _seam(
+            sid.strip(), 0, pts, normals[0], normals[1], kind, (section[0], section[1], section[2])
+        )
     except ValueError as err:
         raise at.fail(keys, str(err)) from None
 

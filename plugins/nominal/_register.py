@@ -30,6 +30,16 @@ Method:
    the budget of raising the best's matched RMS r to 1.3 r + 0.5 mm
    (``_assign.budget_mm2``): no placement then, and a reason saying what the rival is (a
    turn, a shift; whether the design maps onto itself) and what would settle it.
+8. The panel's word (``_evidence``), when the design file gives a skin outline or
+   seam cross-sections and the cloud was measured: of the placements nearly as good
+   as the best (step 7's budget), those the cloud contradicts are dropped — scanned
+   skin beyond the design's outline (a one-pitch shift), found seams whose
+   cross-section is unlike their design seam's (a 180° turn puts a toe where the
+   design has a heel). One placement left (or several naming every seam alike): it
+   is taken, even if another fitted the seams a little better. None left: refused
+   (the scan contradicts every placement the seams allow). Several naming seams
+   differently: ambiguous as in step 7. A best placement without a rival is taken
+   as before; the evidence only settles doubt, it never adds any.
 
 Why the budget: the panel is deformed (bow, sag, twist up to ~5 mm) and stringers
 may be built a few mm off, so the right placement leaves an RMS of 1–3 mm. A
@@ -52,6 +62,7 @@ from gluekit_plugins.nominal._assign import (
     evaluate,
     fit_projection,
 )
+from gluekit_plugins.nominal._evidence import Design, Evidence, Verdict, judge
 from gluekit_plugins.nominal._geometry import (
     FloatArray,
     Polylines,
@@ -96,11 +107,13 @@ def place(
     gate_mm: float,
     curve_ids: list[str],
     seam_ids: list[str],
+    evidence: tuple[Evidence, Design] | None = None,
 ) -> Placement:
     """Place the design: hypotheses on ``found`` (coarse samples), polish on ``fine``.
 
     ``curve_ids`` name the found curves (``Samples.curve`` indexes them),
-    ``seam_ids`` the nominal polylines; both only for the messages.
+    ``seam_ids`` the nominal polylines; both only for the messages. ``evidence``:
+    the cloud's (scan frame, per found curve) and the design's (step 8).
     """
     n_curves = len(curve_ids)
     if len(found.points) == 0:
@@ -152,6 +165,11 @@ def place(
             f"within match_mm of the design ({nominal.lengths.sum():.0f} mm); {SETTLE}",
             metrics,
         )
+    if rival is not None and nearly_as_good(best, rival) and evidence is not None:
+        lengths = np.bincount(found.curve, found.weight, minlength=n_curves)
+        best, rival, refusal = _settle(best, fits, lengths, evidence, metrics)
+        if refusal:
+            return Placement(None, f"{refusal}; {SETTLE}", metrics)
     if rival is not None and nearly_as_good(best, rival):
         text = _ambiguity(best, rival, axes_n, nominal, curve_ids, seam_ids)
         return Placement(None, text, metrics)
@@ -162,11 +180,46 @@ def place(
     return Placement(final, "", metrics)
 
 
-def design_symmetry(nominal: Polylines, seam_ids: list[str], gate_mm: float) -> str:
+def _settle(
+    best: Fit,
+    fits: list[Fit],
+    lengths: np.ndarray,
+    evidence: tuple[Evidence, Design],
+    metrics: dict[str, float],
+) -> tuple[Fit, Fit | None, str]:
+    """Step 8: (the placement taken, its remaining rival or None, a refusal or "")."""
+    found, design = evidence
+    near = [f for f in fits if f is best or (f.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm))]
+    verdicts: dict[int, Verdict] = {
+        id(f): judge(f.part_from_scan, f.assignment, lengths, found, design) for f in near
+    }
+    ok = [f for f in near if not verdicts[id(f)].contradicted]
+    metrics["evidence_candidates"] = float(len(near))
+    metrics["evidence_rejected"] = float(len(near) - len(ok))
+    if not ok:
+        return (
+            best,
+            None,
+            "auto placement refused: the scan contradicts every placement the found seams "
+            f"allow (the best: {verdicts[id(best)].text()})",
+        )
+    pick = min(ok, key=lambda f: f.cost_mm2)
+    others = [f for f in ok if _conflict(f.assignment, pick.assignment)]
+    rival = min(others, key=lambda f: f.cost_mm2) if others else None
+    if rival is None:
+        return pick, None, ""
+    return pick, rival, ""
+
+
+def design_symmetry(
+    nominal: Polylines, seam_ids: list[str], gate_mm: float, design: Design | None = None
+) -> str:
     """The reason every auto placement of this design would be refused, or "".
 
     The design placed against itself: if another placement with other names fits
-    as well, no scan can tell the seams apart (``place``'s "design is symmetric").
+    as well, no scan can tell the seams apart (``place``'s "design is symmetric");
+    with the design's outline and sections (``design``) as its own scan's evidence,
+    a placement they contradict does not count.
     """
     n = len(nominal.points)
     skin = nominal.skin
@@ -177,7 +230,8 @@ def design_symmetry(nominal: Polylines, seam_ids: list[str], gate_mm: float) -> 
         nominal.points, nominal.seam, nominal.s, nominal.weights(), skin, wall, _own_kinds(nominal)
     )
     coarse = thin(own, max(1, n // 1000))
-    reason = place(coarse, own, nominal, gate_mm, seam_ids, seam_ids).reason
+    evidence = None if design is None else (design.as_found(), design)
+    reason = place(coarse, own, nominal, gate_mm, seam_ids, seam_ids, evidence).reason
     return reason if "design is symmetric" in reason else ""
 
 

@@ -28,10 +28,12 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+from gluekit_plugins.nominal._evidence import Evidence, design_of, summarize
 from gluekit_plugins.nominal._files import load_layout, load_tracker_from_part, resolve
 from gluekit_plugins.nominal._geometry import Polylines, sample_curves, thin
 from gluekit_plugins.nominal._match import (
@@ -151,7 +153,30 @@ def _names_file(value: str | None) -> bool:
 
 
 def run(curves: list[Curve], params: NominalParams, ctx: RunContext) -> NominalReport:
-    """Compare the found seams (scan frame) with the design; see the module docstring."""
+    """Compare the found seams (scan frame) with the design; see the module docstring.
+
+    Reads ``ctx.cloud`` (the filtered cloud, when the pipeline has one) for auto
+    placement's evidence (``_evidence.summarize``), only when the design file gives
+    an outline or sections and the placement is auto.
+    """
+    t0 = time.perf_counter()
+    evidence = None
+    if design_of(params.layout) is not None and fixture_placement(
+        params.tracker_from_part,
+        params.given_tracker_from_part,
+        ctx.calibration.get("tracker_from_part"),
+    )[1] == "auto":
+        evidence = summarize(ctx.cloud, curves)
+    report = compare(curves, params, ctx, evidence)
+    metrics = {**report.metrics, "time_s": time.perf_counter() - t0}
+    return replace(report, metrics=metrics)
+
+
+def compare(
+    curves: list[Curve], params: NominalParams, ctx: RunContext, evidence: Evidence | None
+) -> NominalReport:
+    """``run`` with the cloud's evidence already measured (``_evidence.summarize`` of
+    ``ctx.cloud`` and ``curves``; None: none): the benchmark caches it."""
     t0 = time.perf_counter()
     layout = params.layout
     lines = [(s.points, s.skin_normals, s.wall_normals) for s in layout.seams]
@@ -179,7 +204,12 @@ def run(curves: list[Curve], params: NominalParams, ctx: RunContext) -> NominalR
         total = float(fine.weight.sum())
         coarse = thin(fine, round(total / COARSE_SAMPLES / FINE_MM))
         polish = thin(fine, round(total / POLISH_SAMPLES / FINE_MM))
-        placed = place(coarse, polish, search, params.match_mm, ids, [s.id for s in layout.seams])
+        design = design_of(layout)
+        both = None if evidence is None or design is None else (evidence, design)
+        seam_ids = [s.id for s in layout.seams]
+        placed = place(coarse, polish, search, params.match_mm, ids, seam_ids, both)
+        if design is not None:
+            metrics["evidence_measured"] = float(evidence is not None)
         metrics.update(placed.metrics)
         part_from_scan = None if placed.fit is None else placed.fit.part_from_scan
         if placed.reason:
@@ -266,7 +296,8 @@ def symmetry(params: NominalParams) -> str:
     lines = [(s.points, s.skin_normals, s.wall_normals) for s in params.layout.seams]
     kinds = [s.kind for s in params.layout.seams]
     search = Polylines(lines, REGISTER_NOMINAL_MM, NORMAL_MM, uniform=True, kinds=kinds)
-    return design_symmetry(search, [s.id for s in params.layout.seams], params.match_mm)
+    ids = [s.id for s in params.layout.seams]
+    return design_symmetry(search, ids, params.match_mm, design_of(params.layout))
 
 
 plugin = Plugin(

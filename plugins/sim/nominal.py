@@ -17,11 +17,14 @@ panel has those with ``present``. Seam ids are the truth's
 (``s<index in spec.stringers>-<side>-<kind>``), so a missing stringer's seams are
 in the nominal and not in the truth, an extra one's the other way round.
 
-File ``<stem>.nominal.csv``: header ``seam,x,y,z,kind``, one row per point, part frame,
-mm, 5 decimals, ``kind`` the seam's ``web``/``step`` (placement evidence, see the
-nominal plugin's ``_files``); each seam's rows are contiguous and ordered along +x, points at
-most 1 mm apart (the truth seam's x stations, subdivided where the 3-D spacing
-would exceed 1 mm).
+File ``<stem>.nominal.csv``: header ``seam,x,y,z,kind,wall_mm,flange_mm,height_mm``,
+one row per point, part frame, mm, 5 decimals, ``kind`` the seam's ``web``/``step``
+(placement evidence, see the nominal plugin's ``_files``); each seam's rows are
+contiguous and ordered along +x, points at most 1 mm apart (the truth seam's x
+stations, subdivided where the 3-D spacing would exceed 1 mm). ``wall_mm``,
+``flange_mm``, ``height_mm``: the design cross-section seen from the seam
+(``design_sections``); last, the ``skin-edge`` rows (kind ``edge``): the design
+skin's outline (``design_outline``).
 """
 
 from __future__ import annotations
@@ -29,13 +32,15 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gluekit_plugins.sim.geometry import Corner, PanelShape, seams_of, stringer_xs
+from gluekit_plugins.nominal._evidence import envelope_of_outline, section_numbers
+from gluekit_plugins.sim.geometry import Corner, PanelShape, outline_of, seams_of, stringer_xs
 from gluekit_plugins.sim.spec import PanelSpec
 from scipy.spatial import cKDTree
 
 from gluekit.api import FloatArray, make_transform
 
 MAX_STEP_MM = 1.0
+OUTLINE_STEP_MM = 50.0
 
 
 def panel_from_part(spec: PanelSpec) -> FloatArray:
@@ -72,14 +77,55 @@ def nominal_seams(spec: PanelSpec) -> tuple[Corner, ...]:
     return tuple(out)
 
 
+def design_sections(spec: PanelSpec) -> dict[str, tuple[float, float, float]]:
+    """Per design seam id: its cross-section (wall_mm, flange_mm, height_mm) as the
+    nominal plugin defines them (``_evidence.section_numbers`` of the unfilleted design
+    outline's upper envelope seen from that seam; flange NaN when it never rises)."""
+    out = {}
+    for c in nominal_seams(spec):
+        o = outline_of(spec.stringers[int(c.stringer[1:])], fillets=False)
+        env = envelope_of_outline(o.vw, 0 if c.side == "left" else -1)
+        out[c.id] = section_numbers(env)
+    return out
+
+
+def design_outline(spec: PanelSpec, step_mm: float = OUTLINE_STEP_MM) -> FloatArray:
+    """(K, 3) the design skin's edge, part frame, mm: a closed polygon (not repeating its
+    first vertex), along x = 0 … L at the low y edge, then across, back, across."""
+    shape = PanelShape(design_spec(spec))
+    length = spec.skin.length_mm
+    half = length / 2.0
+
+    def xs(a: float, b: float) -> FloatArray:
+        return np.linspace(a, b, max(2, int(np.ceil(abs(b - a) / step_mm)) + 1))
+
+    ys = xs(shape.y_lo, shape.y_hi)
+    sides = [
+        shape.frame_at(xs(-half, half), shape.y_lo)[0],
+        np.concatenate([shape.frame_at(np.array([half]), y)[0] for y in ys]),
+        shape.frame_at(xs(half, -half), shape.y_hi)[0],
+        np.concatenate([shape.frame_at(np.array([-half]), y)[0] for y in ys[::-1]]),
+    ]
+    pts = np.concatenate([side[:-1] for side in sides])
+    return pts + np.array([half, 0.0, 0.0])
+
+
 def nominal_csv(spec: PanelSpec) -> str:
-    """The ``<stem>.nominal.csv`` text: ``seam,x,y,z,kind`` rows in the part frame, mm."""
+    """The ``<stem>.nominal.csv`` text (module docstring), part frame, mm."""
     shift = spec.skin.length_mm / 2.0
-    lines = ["seam,x,y,z,kind"]
+    lines = ["seam,x,y,z,kind,wall_mm,flange_mm,height_mm"]
+    sections = design_sections(spec)
     for c in nominal_seams(spec):
         p = c.points + np.array([shift, 0.0, 0.0])
-        lines += [f"{c.id},{x:.5f},{y:.5f},{z:.5f},{c.kind}" for x, y, z in p]
+        tail = ",".join(_number(v) for v in sections[c.id])
+        lines += [f"{c.id},{x:.5f},{y:.5f},{z:.5f},{c.kind},{tail}" for x, y, z in p]
+    lines += [f"skin-edge,{x:.5f},{y:.5f},{z:.5f},edge,,," for x, y, z in design_outline(spec)]
     return "\n".join(lines) + "\n"
+
+
+def _number(v: float) -> str:
+    """A section number with 3 decimals, empty when unknown (NaN)."""
+    return f"{v:.3f}" if np.isfinite(v) else ""
 
 
 def nominal_summary(spec: PanelSpec, truth_seams: tuple[Corner, ...]) -> dict[str, Any]:
