@@ -10,25 +10,33 @@ simulated, filtered, extracted and fitted with the sample recipe's settings
 (``recipes/stringer-panel.yaml``: voxel, radius outlier, corner, bspline), then
 ``nominal.layout`` compares the found seams with ``<stem>.nominal.csv``:
 
-* auto placement with normals and seam kinds (the CSV plus skin/wall normal columns
-  computed here from the design, see ``design_normals``, and the ``kind`` column), with
+* auto placement with normals, seam kinds and the panel's evidence (the CSV also with
+  the simulator's seam cross-sections and skin outline, ``design_sections`` and
+  ``design_outline``, and the cloud's evidence measured from the simulated, filtered
+  scan, ``cloud_evidence``: what ``nominal.layout`` reads from ``ctx.cloud`` in a
+  run), with normals and seam kinds (the CSV plus skin/wall normal columns computed
+  here from the design, see ``design_normals``, and the ``kind`` column), with
   normals only, and from positions only: % of panels where every found seam is named
   right (extra stringers' seams unexpected), refused (the design maps onto itself, or
   another placement fits nearly as well, or placement failed) and wrong (must be 0);
 * which panels no method could place (``whole_panel_symmetric``: the built panel, skin
   extent and every stringer's cross-section, is explained as well by the design
-  turned 180° — evenly spaced T or hat stringers, a missing end stringer among them),
-  and which the found seams alone cannot (the plugin's ``symmetry`` extra on the full
-  file: positions, normals and kinds map onto themselves, e.g. Z or L stringers with a
-  heel, J stringers — their profile or the skin edges would tell, which this method
-  does not read);
+  turned 180° — evenly spaced T or hat stringers, a missing end stringer among them):
+  there refusing IS the right answer, and "right%" is counted on the others
+  ("decidable"); and which the found seams alone cannot (the plugin's ``symmetry``
+  extra on the file with normals and kinds: positions, normals and kinds map onto
+  themselves, e.g. Z or L stringers with a heel, J stringers — their profile or the
+  skin edges tell, which only the evidence mode reads);
 * given placement (the truth's ``tracker_from_part``): each fully covered seam's
   reported deviation mean/max against the simulator's true deviation;
 * missing and extra stringers reported (every truly missing seam in ``missing``, every
   found seam of an extra stringer in ``unexpected``).
 
 A found seam's true id is the truth seam within 0.5 mm of its median sample (else it is
-an extractor false positive, ignored). Simulations and fits are cached in ``--cache``.
+an extractor false positive, ignored). Simulations and fits are cached in ``--cache``,
+the cloud's evidence next to them (the scan simulated and filtered again: ~5 s a panel
+the first time); the evidence mode's CPU time is the placement's, without measuring
+the evidence (``_evidence.summarize``, ~0.3-1 s a panel, paid by ``run``).
 
 Usage: ``python benchmarks/nominal.py [--panels 120] [--seed-from 5000] [--jobs 2]
 [--cache out/bench-nominal]``.

@@ -91,15 +91,25 @@ def layout(
 
 
 def write_csv(path: Path, lay: NominalLayout) -> Path:
+    """The layout as a nominal CSV: normals, kinds, sections and outline where it has them."""
     normals = lay.has_normals
     kinds = all(s.kind is not None for s in lay.seams)
+    assert kinds or lay.outline is None, "outline rows need the kind column"
+    sections = lay.has_sections
     head = "seam,x,y,z" + (",skin_nx,skin_ny,skin_nz,wall_nx,wall_ny,wall_nz" if normals else "")
-    rows = [head + (",kind" if kinds else "")]
+    rows = [head + (",kind" if kinds else "") + (",wall_mm,flange_mm,height_mm" if sections else "")]
     for s in lay.seams:
+        tail = f",{s.kind or ''}" if kinds else ""
+        if sections:
+            nums = (s.wall_mm, s.flange_mm, s.height_mm)
+            tail += "," + ",".join(f"{v:.3f}" if np.isfinite(v) else "" for v in nums)
         for k, p in enumerate(s.points):
             vals = list(p) + (list(s.skin_normals[k]) + list(s.wall_normals[k]) if normals else [])
-            tail = f",{s.kind}" if kinds else ""
             rows.append(s.id + "," + ",".join(f"{v:.6f}" for v in vals) + tail)
+    if lay.outline is not None:
+        tail = (",,,,,," if normals else "") + ",edge" + (",,," if sections else "")
+        for p in lay.outline:
+            rows.append("skin-edge," + ",".join(f"{v:.6f}" for v in p) + tail)
     path.write_text("\n".join(rows) + "\n")
     return path
 
@@ -159,3 +169,86 @@ def random_rigid(rng: np.random.Generator, offset_mm: float = 3000.0) -> np.ndar
         ]
     )
     return make_transform(rot, rng.uniform(-offset_mm, offset_mm, 3))
+
+
+#: A Z-like section about a stringer centre (lateral v = part y - centre, height w),
+#: its right seam at v = -10 (a 5 mm heel) and left seam at v = +10 (a 12 mm foot):
+#: seen from the right seam (wall 2, flange 5, height 20), from the left (2, 12, 20).
+Z_OUTLINE = np.array(
+    [[10.0, 0.0], [10.0, 2.0], [-2.0, 2.0], [-2.0, 20.0], [-5.0, 20.0], [-5.0, 2.0], [-10.0, 2.0],
+     [-10.0, 0.0]]
+)  # fmt: skip
+Z_SECTIONS = {"right": (2.0, 5.0, 20.0), "left": (2.0, 12.0, 20.0)}
+
+
+def _polyline_points(vw: np.ndarray, step_mm: float) -> np.ndarray:
+    out = []
+    for a, b in zip(vw[:-1], vw[1:], strict=True):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step_mm)))
+        out.append(a + np.linspace(0.0, 1.0, n, endpoint=False)[:, None] * (b - a))
+    return np.concatenate([*out, vw[-1:]])
+
+
+def z_cloud(
+    design: Design,
+    y_range: tuple[float, float],
+    tracker_from_part: np.ndarray,
+    built: tuple[int, ...] | None = None,
+    deform: Deform | None = None,
+    step_mm: float = 1.0,
+    noise_mm: float = 0.02,
+    seed: int = 0,
+) -> np.ndarray:
+    """(N, 3) scan-frame points of a flat panel (z = 0) with ``Z_OUTLINE`` stringers at
+    ``design.centres`` (those in ``built``; all by default), skin scanned over
+    part y in ``y_range``, x in [0, L], ``step_mm`` apart, with Gaussian noise;
+    bowed and sagged like ``found_curves`` with ``deform`` (its bow and sag only)."""
+    rng = np.random.default_rng(seed)
+    xs = np.arange(0.0, design.length_mm + 1e-9, step_mm)
+    ys = np.arange(y_range[0], y_range[1] + 1e-9, step_mm)
+    idx = range(len(design.centres)) if built is None else built
+    section = _polyline_points(Z_OUTLINE, step_mm / 2)
+    keep = np.ones(len(ys), dtype=bool)
+    parts = []
+    for i in idx:
+        c = design.centres[i]
+        keep &= (ys < c - 10.0) | (ys > c + 10.0)
+        vw = section + np.array([c, 0.0])
+        gx, k = np.meshgrid(xs, np.arange(len(vw)), indexing="ij")
+        bow = deform.bow_mm[i] if deform and i < len(deform.bow_mm) else 0.0
+        y = vw[k.ravel(), 0] + bow * np.sin(np.pi * gx.ravel() / design.length_mm)
+        parts.append(np.stack([gx.ravel(), y, vw[k.ravel(), 1]], axis=1))
+    gx, gy = np.meshgrid(xs, ys[keep], indexing="ij")
+    parts.append(np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1))
+    pts = np.concatenate(parts)
+    if deform is not None:
+        pts[:, 2] -= deform.sag_mm * np.sin(np.pi * pts[:, 0] / design.length_mm)
+    pts += rng.normal(scale=noise_mm, size=pts.shape)
+    return apply_transform(tracker_from_part, pts)
+
+
+def with_evidence(
+    lay: NominalLayout, outline: np.ndarray | None, sections: dict[str, tuple[float, float, float]]
+) -> NominalLayout:
+    """``lay`` with a skin outline (K, 3) and per-side sections (``Z_SECTIONS``)."""
+    seams = tuple(
+        NominalSeam(
+            s.id,
+            s.points,
+            s.skin_normals,
+            s.wall_normals,
+            kind=s.kind,
+            wall_mm=sections[s.id.split("-")[1]][0] if sections else np.nan,
+            flange_mm=sections[s.id.split("-")[1]][1] if sections else np.nan,
+            height_mm=sections[s.id.split("-")[1]][2] if sections else np.nan,
+        )
+        for s in lay.seams
+    )
+    return NominalLayout(lay.file, seams, outline)
+
+
+def rectangle(length_mm: float, y_lo: float, y_hi: float) -> np.ndarray:
+    """(4, 3) a flat skin outline, part frame."""
+    return np.array(
+        [[0.0, y_lo, 0.0], [length_mm, y_lo, 0.0], [length_mm, y_hi, 0.0], [0.0, y_hi, 0.0]]
+    )
