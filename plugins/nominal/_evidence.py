@@ -211,7 +211,7 @@ def envelope_of_outline(vw: FloatArray, end: int) -> FloatArray:
         best = 0.0
         for i in range(len(a) - 1):
             a0, a1 = sorted((a[i], a[i + 1]))
-            if a1 < lo or a0 > hi:
+            if a1 < lo or a0 >= hi:  # bins are [lo, hi), as the cloud's
                 continue
             if a1 - a0 < 1e-9:
                 best = max(best, w[i], w[i + 1])

@@ -22,8 +22,9 @@ Optional evidence for auto placement (what the seams alone do not carry):
   from above, inward across the stringer from the seam (``NominalSeam``): the height
   at the seam (a foot flange's thickness at a step, the web's height at a web), how
   far inward it stays at that height before rising (a foot's or heel's width), the
-  stringer's highest point; the same on every row of a seam, empty where unknown
-  (``flange_mm`` also when the section never rises); each in [0, 1000) mm.
+  stringer's highest point; given on one or more rows of a seam (e.g. its first), the
+  others empty or the same; empty on all where unknown (``flange_mm`` also when the
+  section never rises); each in [0, 1000) mm.
 * rows whose ``kind`` is ``edge`` (needs the ``kind`` column): the skin's outline,
   one closed polygon in order (the last vertex joins the first), at least 3
   points, contiguous, one id (e.g. ``skin-edge``); only x, y, z are read (other
@@ -334,24 +335,24 @@ def _csv_edge(
 def _csv_section(
     path: Path, rows: list[tuple[int, list[str]]], cols: dict[str, int], sid: str
 ) -> tuple[float, float, float]:
-    """The seam's cross-section columns (NaN where absent or empty), alike on every row."""
+    """The seam's cross-section columns (NaN where absent or empty on every row); rows
+    that give one must agree."""
     out = []
     for name in SECTION:
-        if name not in cols:
-            out.append(float("nan"))
-            continue
-        first: float | None = None
-        for line, row in rows:
+        first = float("nan")
+        for line, row in rows if name in cols else []:
             try:
                 v = _section_value(row[cols[name]], name)
             except ValueError as err:
                 raise ValueError(f"{path}:{line}: seam {sid!r}: {err}") from None
-            if first is not None and not (v == first or (np.isnan(v) and np.isnan(first))):
+            if np.isnan(v):
+                continue
+            if not np.isnan(first) and v != first:
                 raise ValueError(
                     f"{path}:{line}: seam {sid!r}: {name} {v:g} after {first:g}: one value per seam"
                 )
             first = v
-        out.append(float("nan") if first is None else first)
+        out.append(first)
     return (out[0], out[1], out[2])
 
 

@@ -23,8 +23,8 @@ one row per point, part frame, mm, 5 decimals, ``kind`` the seam's ``web``/``ste
 contiguous and ordered along +x, points at most 1 mm apart (the truth seam's x
 stations, subdivided where the 3-D spacing would exceed 1 mm). ``wall_mm``,
 ``flange_mm``, ``height_mm``: the design cross-section seen from the seam
-(``design_sections``); last, the ``skin-edge`` rows (kind ``edge``): the design
-skin's outline (``design_outline``).
+(``design_sections``), on each seam's first row (empty on the others); last, the
+``skin-edge`` rows (kind ``edge``): the design skin's outline (``design_outline``).
 """
 
 from __future__ import annotations
@@ -117,8 +117,9 @@ def nominal_csv(spec: PanelSpec) -> str:
     sections = design_sections(spec)
     for c in nominal_seams(spec):
         p = c.points + np.array([shift, 0.0, 0.0])
-        tail = ",".join(_number(v) for v in sections[c.id])
-        lines += [f"{c.id},{x:.5f},{y:.5f},{z:.5f},{c.kind},{tail}" for x, y, z in p]
+        rows = [f"{c.id},{x:.5f},{y:.5f},{z:.5f},{c.kind}," for x, y, z in p]
+        rows[0] += ",".join(_number(v) for v in sections[c.id])
+        lines += [r if k == 0 else r + ",," for k, r in enumerate(rows)]
     lines += [f"skin-edge,{x:.5f},{y:.5f},{z:.5f},edge,,," for x, y, z in design_outline(spec)]
     return "\n".join(lines) + "\n"
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -214,3 +215,60 @@ def test_bad_seam_kinds_get_file_line_and_problem(
     assert f"design.csv:{line}: " in text and what in text, text
     text = _error(_json(tmp_path, [{**GOOD, "kind": "hat"}]))
     assert "seams[0].kind: seam 'a': kind 'hat'; expected web or step" in text, text
+
+
+SEC = HEADER + ",kind,wall_mm,flange_mm,height_mm\n"
+EDGE = "e,-50,-100,0,edge,,,\ne,250,-100,0,edge,,,\ne,250,100,0,edge,,,\ne,-50,100,0,edge,,,\n"
+
+
+def test_sections_and_the_outline_load_from_csv_and_json(tmp_path: Path) -> None:
+    body = SEC + "a,0,0,0,step,3.2,12,19.6\na,100,0,0,step,,,\nb,0,30,0,web,30,,30\n"
+    body += "b,100,30,0,web,30,,30\n" + EDGE
+    lay = load_layout(_csv(tmp_path, body))
+    a, b = lay.seams
+    assert (a.wall_mm, a.flange_mm, a.height_mm) == (3.2, 12.0, 19.6)
+    assert b.wall_mm == 30.0 and math.isnan(b.flange_mm) and b.height_mm == 30.0
+    assert lay.outline is not None and lay.outline.shape == (4, 3) and lay.has_sections
+    assert lay.outline[2].tolist() == [250.0, 100.0, 0.0]
+    # without them (older files): unknown
+    old = load_layout(_csv(tmp_path, HEADER + "\n" + _rows("a", 0.0), name="old.csv"))
+    assert old.outline is None and not old.has_sections and math.isnan(old.seams[0].wall_mm)
+    outline = [[-50, -100, 0], [250, -100, 0], [250, 100, 0]]
+    path = _json(tmp_path, [{**GOOD, "wall_mm": 2.5, "flange_mm": None}], outline=outline)
+    lay = load_layout(path)
+    assert lay.seams[0].wall_mm == 2.5 and math.isnan(lay.seams[0].flange_mm)
+    assert lay.outline is not None and lay.outline.tolist() == outline
+
+
+@pytest.mark.parametrize(
+    ("body", "line", "what"),
+    [
+        (SEC + "a,0,0,0,step,3,,\na,100,0,0,step,4,,\n", 3, "wall_mm 4 after 3: one value per seam"),
+        (SEC + "a,0,0,0,step,x,,\na,100,0,0,step,,,\n", 2, "wall_mm: 'x' is not a number"),
+        (SEC + "a,0,0,0,step,,-1,\na,100,0,0,step,,,\n", 2, "flange_mm is '-1': expected mm in"),
+        (SEC + "a,0,0,0,step,,,nan\na,100,0,0,step,,,\n", 2, "height_mm is 'nan'"),
+        (
+            SEC + "e,0,0,0,edge,,,\na,0,0,0,step,,,\na,100,0,0,step,,,\ne,9,9,0,edge,,,\n",
+            3,
+            "the outline's (kind edge) rows are not contiguous",
+        ),
+        (SEC + "a,0,0,0,step,,,\na,100,0,0,step,,,\ne,0,0,0,edge,,,\ne,9,0,0,edge,,,\n", 4, "at least 3"),
+        (SEC + "a,0,0,0,step,,,\na,100,0,0,step,,,\ne,0,0,0,edge,,,\ne,9,0,0,edge,,,\nf,9,9,0,edge,,,\n", 4, "one outline, one id"),
+        (SEC + "a,0,0,0,step,,,\na,100,0,0,step,,,\ne,0,0,0,edge,,,\ne,.1,0,0,edge,,,\ne,0,.1,0,edge,,,\n", 4, "coordinates in metres?"),
+        (SEC + "e,0,0,0,edge,,,\ne,90,0,0,edge,,,\ne,0,90,0,edge,,,\n", 1, "no seam rows, only the outline"),
+    ],
+)
+def test_bad_sections_and_outlines_get_file_line_and_problem(
+    tmp_path: Path, body: str, line: int, what: str
+) -> None:
+    text = _error(_csv(tmp_path, body))
+    assert f"design.csv:{line}: " in text and what in text, text
+
+
+def test_bad_json_sections_and_outlines(tmp_path: Path) -> None:
+    text = _error(_json(tmp_path, [{**GOOD, "height_mm": "tall"}]))
+    assert "seams[0].height_mm: height_mm: 'tall' is not a number" in text, text
+    text = _error(_json(tmp_path, [GOOD], outline=[[0, 0, 0], [100, 0, 0]]))
+    assert "outline: the outline has 2 distinct point(s): at least 3 needed" in text, text
+    text = _error(_json(tmp_path, [GOOD], outline=[[0, 0], [100, 0, 0], [0, 9, 9]]))
+    assert "outline[0]: expected [x, y, z] numbers" in text, text
