@@ -18,6 +18,13 @@ direction counts: ``web`` means the extractor measured a wall of at least its
 thickness high) never shows, while a web seen only near its foot is measured
 lower and called ``step`` (3 of the ~30 web seams of the nominal benchmark's first
 30 panels; no step was ever called a web).
+
+Cross-sections (the design file's ``wall_mm``/``flange_mm``/``height_mm``, measured
+from the cloud, ``Samples.unlike``) weigh the same way: a curve whose section clearly
+differs from its assigned seam's costs as if unmatched. Both ways count here: in the
+nominal benchmark not one of 885 found seams had a section unlike its true design
+seam's (``_evidence.section_mismatch`` tolerances), while a 180° turn puts a toe's
+section on a heel's seam.
 """
 
 from __future__ import annotations
@@ -61,7 +68,8 @@ class Fit:
     part_from_scan : 4×4. assignment : per found curve, the nominal seam index or -1.
     matched_mm : found length assigned and within the gate. rms_mm : RMS of its distances.
     cost_mm2 : mean over all found length of min(distance, gate)², unmatched = gate²,
-    and so is a found web assigned to a design step. kind_mismatch_mm : that length.
+    and so is a found web assigned to a design step or a curve whose cross-section is
+    unlike its seam's. kind_mismatch_mm : that length.
     """
 
     part_from_scan: FloatArray
@@ -122,10 +130,15 @@ def fit_projection(
 def kind_mismatch(
     found: Samples, nominal: Polylines, assign: np.ndarray, n_curves: int
 ) -> np.ndarray:
-    """(n_curves,) bool: a found ``web`` assigned to a design ``step`` (module docstring)."""
+    """(n_curves,) bool: a found ``web`` assigned to a design ``step``, or a curve whose
+    cross-section is unlike its assigned seam's (module docstring)."""
     fk = found.curve_kinds(n_curves)
     nk = np.where(assign >= 0, nominal.kinds[np.maximum(assign, 0)], -1)
-    return (fk == KIND_CODES["web"]) & (nk == KIND_CODES["step"])
+    out = (fk == KIND_CODES["web"]) & (nk == KIND_CODES["step"])
+    if found.unlike is not None:
+        rows = np.arange(n_curves)
+        out |= (assign >= 0) & found.unlike[rows, np.maximum(assign, 0)]
+    return out
 
 
 def assign_curves(

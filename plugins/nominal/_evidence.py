@@ -33,6 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from gluekit.api import Cloud, Curve, FloatArray, NominalLayout, column_min, voxel_firsts
@@ -289,6 +290,14 @@ class Verdict:
                 "cross-section unlike their design seam's"
             )
         return " and ".join(parts) if parts else "nothing against it"
+
+
+def unlike(found: Evidence, design: Design) -> NDArray[np.bool_]:
+    """(C, S) bool: found curve i's section clearly differs from design seam j's."""
+    fs, ds = found.sections, design.sections
+    return np.array([[section_mismatch(f, d) for d in ds] for f in fs], dtype=bool).reshape(
+        len(fs), len(ds)
+    )
 
 
 def judge(

@@ -214,7 +214,10 @@ class Polylines:
 class Samples:
     """Points along found curves: (N, 3) ``points``, ``curve`` index, arc length ``s``,
     ``weight`` (mm of curve each sample stands for), unit ``skin``/``wall`` normals,
-    and the curve's seam ``kind`` code per sample (``kind_code``; None: not known)."""
+    the curve's seam ``kind`` code per sample (``kind_code``; None: not known), and
+    ``unlike`` (curves, design seams) bool: the curve's cross-section, measured from
+    the cloud, clearly differs from the seam's design one (``_evidence``; None: not
+    known)."""
 
     points: FloatArray
     curve: IntArray
@@ -223,6 +226,7 @@ class Samples:
     skin: FloatArray
     wall: FloatArray
     kind: IntArray | None = None
+    unlike: NDArray[np.bool_] | None = None
 
     def curve_kinds(self, n_curves: int) -> IntArray:
         """(n_curves,) each curve's kind code (-1: not known)."""
@@ -242,6 +246,7 @@ class Samples:
             self.skin @ rot.T,
             self.wall @ rot.T,
             self.kind,
+            self.unlike,
         )
 
 
@@ -260,7 +265,9 @@ def thin(samples: Samples, every: int) -> Samples:
     half = np.where(same, gap, 0.0) / 2.0
     w = np.r_[half, 0.0] + np.r_[0.0, half]
     kind = None if samples.kind is None else samples.kind[keep]
-    return Samples(samples.points[keep], ck, s, w, samples.skin[keep], samples.wall[keep], kind)
+    return Samples(
+        samples.points[keep], ck, s, w, samples.skin[keep], samples.wall[keep], kind, samples.unlike
+    )
 
 
 def sample_curves(curves: list[Curve], step_mm: float) -> Samples:

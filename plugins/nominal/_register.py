@@ -24,7 +24,8 @@ Method:
    all, to convergence for the best ``MAX_REFINED`` distinct assignments.
 6. Choice. Cost of a placement: the mean over all found length of min(distance,
    match_mm)² — matched length and RMS in one number (a found seam left over costs
-   match_mm²). The lowest cost wins.
+   match_mm², and so does one whose kind or measured cross-section contradicts its
+   seam's, ``_assign``). The lowest cost wins.
 7. Ambiguity. The runner-up (lowest cost among placements assigning some found
    seam to another nominal seam) is nearly as good when its extra cost is within
    the budget of raising the best's matched RMS r to 1.3 r + 0.5 mm
@@ -52,7 +53,7 @@ spaced, identical, full-length stringers turned 180°), and a missing end string
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from gluekit_plugins.nominal._assign import (
@@ -62,7 +63,7 @@ from gluekit_plugins.nominal._assign import (
     evaluate,
     fit_projection,
 )
-from gluekit_plugins.nominal._evidence import Design, Evidence, Verdict, judge
+from gluekit_plugins.nominal._evidence import Design, Evidence, Verdict, judge, unlike
 from gluekit_plugins.nominal._geometry import (
     FloatArray,
     Polylines,
@@ -229,6 +230,8 @@ def design_symmetry(
     own = Samples(
         nominal.points, nominal.seam, nominal.s, nominal.weights(), skin, wall, _own_kinds(nominal)
     )
+    if design is not None:
+        own = replace(own, unlike=unlike(design.as_found(), design))
     coarse = thin(own, max(1, n // 1000))
     evidence = None if design is None else (design.as_found(), design)
     reason = place(coarse, own, nominal, gate_mm, seam_ids, seam_ids, evidence).reason

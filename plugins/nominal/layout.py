@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from gluekit_plugins.nominal._evidence import Evidence, design_of, summarize
+from gluekit_plugins.nominal._evidence import Evidence, design_of, summarize, unlike
 from gluekit_plugins.nominal._files import load_layout, load_tracker_from_part, resolve
 from gluekit_plugins.nominal._geometry import Polylines, sample_curves, thin
 from gluekit_plugins.nominal._match import (
@@ -185,6 +185,9 @@ def compare(
     fine_nominal = Polylines(lines, NOMINAL_MM, kinds=kinds)
     search = Polylines(lines, REGISTER_NOMINAL_MM, NORMAL_MM, uniform=True, kinds=kinds)
     fine = sample_curves(curves, FINE_MM)
+    design = design_of(layout)
+    if evidence is not None and design is not None:
+        fine = replace(fine, unlike=unlike(evidence, design))
     given, source, why = fixture_placement(
         params.tracker_from_part,
         params.given_tracker_from_part,
@@ -204,7 +207,6 @@ def compare(
         total = float(fine.weight.sum())
         coarse = thin(fine, round(total / COARSE_SAMPLES / FINE_MM))
         polish = thin(fine, round(total / POLISH_SAMPLES / FINE_MM))
-        design = design_of(layout)
         both = None if evidence is None or design is None else (evidence, design)
         seam_ids = [s.id for s in layout.seams]
         placed = place(coarse, polish, search, params.match_mm, ids, seam_ids, both)

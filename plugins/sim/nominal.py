@@ -18,7 +18,7 @@ panel has those with ``present``. Seam ids are the truth's
 in the nominal and not in the truth, an extra one's the other way round.
 
 File ``<stem>.nominal.csv``: header ``seam,x,y,z,kind,wall_mm,flange_mm,height_mm``,
-one row per point, part frame, mm, 5 decimals, ``kind`` the seam's ``web``/``step``
+one row per point, part frame, mm, 5 decimals (trailing zeros dropped), ``kind`` the seam's ``web``/``step``
 (placement evidence, see the nominal plugin's ``_files``); each seam's rows are
 contiguous and ordered along +x, points at most 1 mm apart (the truth seam's x
 stations, subdivided where the 3-D spacing would exceed 1 mm). ``wall_mm``,
@@ -117,11 +117,17 @@ def nominal_csv(spec: PanelSpec) -> str:
     sections = design_sections(spec)
     for c in nominal_seams(spec):
         p = c.points + np.array([shift, 0.0, 0.0])
-        rows = [f"{c.id},{x:.5f},{y:.5f},{z:.5f},{c.kind}," for x, y, z in p]
+        rows = [f"{c.id},{_mm(x)},{_mm(y)},{_mm(z)},{c.kind}," for x, y, z in p]
         rows[0] += ",".join(_number(v) for v in sections[c.id])
         lines += [r if k == 0 else r + ",," for k, r in enumerate(rows)]
-    lines += [f"skin-edge,{x:.5f},{y:.5f},{z:.5f},edge,,," for x, y, z in design_outline(spec)]
+    lines += [f"skin-edge,{_mm(x)},{_mm(y)},{_mm(z)},edge,,," for x, y, z in design_outline(spec)]
     return "\n".join(lines) + "\n"
+
+
+def _mm(v: float) -> str:
+    """A coordinate rounded to 5 decimals, without trailing zeros (``-80``, ``0.8982``)."""
+    text = f"{v:.5f}".rstrip("0").rstrip(".")
+    return "0" if text in ("-0", "") else text
 
 
 def _number(v: float) -> str:

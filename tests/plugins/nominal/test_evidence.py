@@ -94,7 +94,6 @@ def test_sections_settle_a_turn_the_seams_leave_open(tmp_path: Path) -> None:
     assert _run(params, curves, None).tracker_from_part is None
     report = _run(params, curves, cloud)
     assert _right(report, truth), report.reasons
-    assert report.metrics["evidence_rejected"] >= 1
 
 
 def test_the_outline_settles_a_shift_and_a_turn_the_seams_leave_open(tmp_path: Path) -> None:
