@@ -210,7 +210,9 @@ def nominal_csv_with_normals(
     shift = np.array([spec.skin.length_mm / 2.0, 0.0, 0.0])
     extra = design_normals(spec) if normals else {}
     head = "seam,x,y,z" + (",skin_nx,skin_ny,skin_nz,wall_nx,wall_ny,wall_nz" if normals else "")
-    rows = [head + (",kind" if kinds else "") + (",wall_mm,flange_mm,height_mm" if evidence else "")]
+    rows = [
+        head + (",kind" if kinds else "") + (",wall_mm,flange_mm,height_mm" if evidence else "")
+    ]
     sections = design_sections(spec) if evidence else {}
     for c in nominal_seams(spec):
         cols = [c.points + shift]

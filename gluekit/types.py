@@ -654,9 +654,7 @@ class NominalLayout:
     @property
     def has_sections(self) -> bool:
         """True when some seam gives a cross-section number."""
-        return any(
-            np.isfinite([s.wall_mm, s.flange_mm, s.height_mm]).any() for s in self.seams
-        )
+        return any(np.isfinite([s.wall_mm, s.flange_mm, s.height_mm]).any() for s in self.seams)
 
     @property
     def has_normals(self) -> bool:

@@ -343,7 +343,8 @@ def outside_mm(points: FloatArray, outline: FloatArray) -> FloatArray:
     a, b = poly, np.roll(poly, -1, axis=0)
     ab = b - a
     t = np.clip(
-        np.einsum("nkd,kd->nk", q[:, None, :] - a[None], ab) / np.maximum(np.sum(ab * ab, 1), 1e-12),
+        np.einsum("nkd,kd->nk", q[:, None, :] - a[None], ab)
+        / np.maximum(np.sum(ab * ab, 1), 1e-12),
         0.0,
         1.0,
     )

@@ -299,9 +299,7 @@ def _csv_edge(
         return rows, None
     k = cols[KIND]
     edge = [
-        i
-        for i, (_, r) in enumerate(rows)
-        if len(r) == len(cols) and r[k].strip().lower() == EDGE
+        i for i, (_, r) in enumerate(rows) if len(r) == len(cols) and r[k].strip().lower() == EDGE
     ]
     if not edge:
         return rows, None

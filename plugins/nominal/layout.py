@@ -161,11 +161,15 @@ def run(curves: list[Curve], params: NominalParams, ctx: RunContext) -> NominalR
     """
     t0 = time.perf_counter()
     evidence = None
-    if design_of(params.layout) is not None and fixture_placement(
-        params.tracker_from_part,
-        params.given_tracker_from_part,
-        ctx.calibration.get("tracker_from_part"),
-    )[1] == "auto":
+    if (
+        design_of(params.layout) is not None
+        and fixture_placement(
+            params.tracker_from_part,
+            params.given_tracker_from_part,
+            ctx.calibration.get("tracker_from_part"),
+        )[1]
+        == "auto"
+    ):
         evidence = summarize(ctx.cloud, curves)
     report = compare(curves, params, ctx, evidence)
     metrics = {**report.metrics, "time_s": time.perf_counter() - t0}

@@ -18,9 +18,9 @@ panel has those with ``present``. Seam ids are the truth's
 in the nominal and not in the truth, an extra one's the other way round.
 
 File ``<stem>.nominal.csv``: header ``seam,x,y,z,kind,wall_mm,flange_mm,height_mm``,
-one row per point, part frame, mm, 5 decimals (trailing zeros dropped), ``kind`` the seam's ``web``/``step``
-(placement evidence, see the nominal plugin's ``_files``); each seam's rows are
-contiguous and ordered along +x, points at most 1 mm apart (the truth seam's x
+one row per point, part frame, mm, 5 decimals (trailing zeros dropped), ``kind`` the
+seam's ``web``/``step`` (placement evidence, see the nominal plugin's ``_files``);
+each seam's rows are contiguous and ordered along +x, points at most 1 mm apart (the truth seam's x
 stations, subdivided where the 3-D spacing would exceed 1 mm). ``wall_mm``,
 ``flange_mm``, ``height_mm``: the design cross-section seen from the seam
 (``design_sections``), on each seam's first row (empty on the others); last, the

@@ -9,6 +9,7 @@ their skin and wall normals.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -97,7 +98,9 @@ def write_csv(path: Path, lay: NominalLayout) -> Path:
     assert kinds or lay.outline is None, "outline rows need the kind column"
     sections = lay.has_sections
     head = "seam,x,y,z" + (",skin_nx,skin_ny,skin_nz,wall_nx,wall_ny,wall_nz" if normals else "")
-    rows = [head + (",kind" if kinds else "") + (",wall_mm,flange_mm,height_mm" if sections else "")]
+    rows = [
+        head + (",kind" if kinds else "") + (",wall_mm,flange_mm,height_mm" if sections else "")
+    ]
     for s in lay.seams:
         tail = f",{s.kind or ''}" if kinds else ""
         if sections:
@@ -183,7 +186,7 @@ Z_SECTIONS = {"right": (2.0, 5.0, 20.0), "left": (2.0, 12.0, 20.0)}
 
 def _polyline_points(vw: np.ndarray, step_mm: float) -> np.ndarray:
     out = []
-    for a, b in zip(vw[:-1], vw[1:], strict=True):
+    for a, b in itertools.pairwise(vw):
         n = max(1, int(np.ceil(np.linalg.norm(b - a) / step_mm)))
         out.append(a + np.linspace(0.0, 1.0, n, endpoint=False)[:, None] * (b - a))
     return np.concatenate([*out, vw[-1:]])

@@ -218,6 +218,7 @@ def test_bad_seam_kinds_get_file_line_and_problem(
 
 
 SEC = HEADER + ",kind,wall_mm,flange_mm,height_mm\n"
+EDGE_AB = "e,0,0,0,edge,,,\ne,9,0,0,edge,,,\n"
 EDGE = "e,-50,-100,0,edge,,,\ne,250,-100,0,edge,,,\ne,250,100,0,edge,,,\ne,-50,100,0,edge,,,\n"
 
 
@@ -243,7 +244,11 @@ def test_sections_and_the_outline_load_from_csv_and_json(tmp_path: Path) -> None
 @pytest.mark.parametrize(
     ("body", "line", "what"),
     [
-        (SEC + "a,0,0,0,step,3,,\na,100,0,0,step,4,,\n", 3, "wall_mm 4 after 3: one value per seam"),
+        (
+            SEC + "a,0,0,0,step,3,,\na,100,0,0,step,4,,\n",
+            3,
+            "wall_mm 4 after 3: one value per seam",
+        ),
         (SEC + "a,0,0,0,step,x,,\na,100,0,0,step,,,\n", 2, "wall_mm: 'x' is not a number"),
         (SEC + "a,0,0,0,step,,-1,\na,100,0,0,step,,,\n", 2, "flange_mm is '-1': expected mm in"),
         (SEC + "a,0,0,0,step,,,nan\na,100,0,0,step,,,\n", 2, "height_mm is 'nan'"),
@@ -252,10 +257,27 @@ def test_sections_and_the_outline_load_from_csv_and_json(tmp_path: Path) -> None
             3,
             "the outline's (kind edge) rows are not contiguous",
         ),
-        (SEC + "a,0,0,0,step,,,\na,100,0,0,step,,,\ne,0,0,0,edge,,,\ne,9,0,0,edge,,,\n", 4, "at least 3"),
-        (SEC + "a,0,0,0,step,,,\na,100,0,0,step,,,\ne,0,0,0,edge,,,\ne,9,0,0,edge,,,\nf,9,9,0,edge,,,\n", 4, "one outline, one id"),
-        (SEC + "a,0,0,0,step,,,\na,100,0,0,step,,,\ne,0,0,0,edge,,,\ne,.1,0,0,edge,,,\ne,0,.1,0,edge,,,\n", 4, "coordinates in metres?"),
-        (SEC + "e,0,0,0,edge,,,\ne,90,0,0,edge,,,\ne,0,90,0,edge,,,\n", 1, "no seam rows, only the outline"),
+        (
+            SEC + "a,0,0,0,step,,,\na,100,0,0,step,,,\ne,0,0,0,edge,,,\ne,9,0,0,edge,,,\n",
+            4,
+            "at least 3",
+        ),
+        (
+            SEC + "a,0,0,0,step,,,\na,100,0,0,step,,,\n" + EDGE_AB + "f,9,9,0,edge,,,\n",
+            4,
+            "one outline, one id",
+        ),
+        (
+            SEC + "a,0,0,0,step,,,\na,100,0,0,step,,,\n" + "e,0,0,0,edge,,,\ne,.1,0,0,edge,,,\n"
+            "e,0,.1,0,edge,,,\n",
+            4,
+            "coordinates in metres?",
+        ),
+        (
+            SEC + "e,0,0,0,edge,,,\ne,90,0,0,edge,,,\ne,0,90,0,edge,,,\n",
+            1,
+            "no seam rows, only the outline",
+        ),
     ],
 )
 def test_bad_sections_and_outlines_get_file_line_and_problem(
