@@ -3,7 +3,10 @@
 Runs in ``pipeline.front`` after fitting and before naming and acceptance:
 
 1. the nominal plugin (kind ``nominal``, ``run(curves, params, ctx) -> NominalReport``)
-   compares the fitted seams (scan frame) with the design;
+   compares the fitted seams (scan frame) with the design; it may read the filtered
+   cloud from ``ctx.cloud`` (set once the filters have run, as for the checks):
+   ``nominal.layout`` measures there what the seams do not carry (the skin's extent,
+   each seam's cross-section) to settle an auto placement the seams leave in doubt;
 2. where a design seam is missing or partly covered (``NominalReport.expected``) and
    the recipe's extractor has a second look (``extras["second_look"](cloud, params,
    ctx, expected) -> list[SeamPoints]``), the extractor searches there again; its

@@ -48,6 +48,8 @@ class FitterRun(Protocol):
 
 
 class NominalRun(Protocol):
+    """Found curves (scan frame) against the design; may read ``ctx.cloud`` (filtered)."""
+
     def __call__(self, curves: list[Curve], params: Params, ctx: RunContext) -> NominalReport: ...
 
 

@@ -6,7 +6,7 @@ recipe key that named the file.
 
 CSV (``*.csv``): a header, then one row per point, part frame, mm::
 
-    seam,x,y,z[,skin_nx,skin_ny,skin_nz,wall_nx,wall_ny,wall_nz][,kind]
+    seam,x,y,z[,skin_nx,skin_ny,skin_nz,wall_nx,wall_ny,wall_nz][,kind][,wall_mm,flange_mm,height_mm]
 
 Columns in any order; the normal groups are optional, each all or nothing (unit
 vectors into the air: out of the skin, out of the stringer's face). ``kind``

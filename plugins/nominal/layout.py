@@ -68,8 +68,9 @@ class NominalParams(Params):
     """Options of the design comparison."""
 
     seams: str = Field(
-        description="Design seams file, part frame, mm: CSV seam,x,y,z[,skin_n*,wall_n*][,kind] or "
-        "JSON; relative to the recipe's folder."
+        description="Design seams file, part frame, mm: CSV seam,x,y,z[,skin_n*,wall_n*][,kind]"
+        "[,wall_mm,flange_mm,height_mm] (kind edge rows: the skin outline) or JSON; relative "
+        "to the recipe's folder."
     )
     tracker_from_part: str | None = Field(
         None,
