@@ -1,19 +1,21 @@
 """What the found seams do not carry, measured from the filtered cloud: the skin's
 extent and each found seam's cross-section.
 
-Auto placement (``_register``) uses it to reject a placement that fits the found
-seams nearly as well as the best but that the panel itself contradicts (a 180°
-turn that puts each stringer's heel where the design has its toe, a one-pitch
-shift that puts scanned skin beyond the design's edge).
+Auto placement (``_register``) uses it against placements that fit the found seams
+about as well as the right one but that the panel itself contradicts (a 180° turn
+that puts each stringer's heel where the design has its toe, a one-pitch shift that
+puts scanned skin beyond the design's edge): ``unlike`` (found curve × design seam:
+the sections differ) weighs in the placement cost (``_assign``), ``judge`` decides
+among the placements the seams leave nearly alike (``_register`` step 8).
 
-``summarize(cloud, curves) -> Evidence`` (scan frame):
+``summarize(cloud, curves) -> Evidence`` (scan frame; ~0.3-1 s CPU a panel):
 
 * ``edge_points`` (K, 3): scanned points at the skin's extent. The cloud is thinned
   to ``EDGE_VOXEL_MM`` cubes; along ``EDGE_DIRECTIONS`` directions in the plane of
   the found seams' mean skin normal, the ``EDGE_KEEP`` points farthest out are kept
-  (real points, so a placement that puts any of them beyond the design's outline is
-  contradicted by the scan; a few strays are outvoted, ``_register.EDGE_MIN_POINTS``).
-* ``sections`` (C, B) per found curve: the upper envelope of the cross-section,
+  (real points, so a placement that puts many of them beyond the design's outline is
+  contradicted by the scan; a few strays are outvoted, ``EDGE_MIN_POINTS``).
+* ``envelopes`` (C, B) per found curve: the upper envelope of the cross-section,
   i.e. at inward distances ``SECTION_BINS_MM`` from the seam (across it, away from
   its wall normal, on the skin's tangent plane), the ``ENVELOPE_Q`` quantile of the
   heights above the skin of the cloud points within ``SLAB_MM`` of up to
