@@ -148,8 +148,9 @@ def _envelope(pts: FloatArray, tree: cKDTree, curve: Curve) -> FloatArray:
     reach = float(bins[-1] + 0.5)
     centres = p + inward * reach / 2
     a_all, h_all = [], []
-    for k, near in enumerate(tree.query_ball_point(centres, np.hypot(reach / 2 + 2, 60.0))):
-        q = pts[near] - p[k]
+    radius = float(np.hypot(reach / 2 + 2, 60.0))
+    for k in range(n):  # one station at a time: the index lists of all would be large
+        q = pts[tree.query_ball_point(centres[k], radius)] - p[k]
         along = q @ t[k]
         sel = np.abs(along) <= SLAB_MM
         a_all.append(q[sel] @ inward[k])
