@@ -62,6 +62,7 @@ WALL_TOL_MM = 0.8
 FLANGE_TOL_MM = 2.5
 HEIGHT_TOL_MM = 2.0
 TOL_FRACTION = 0.12
+SHORT_FLANGE_MM = WALL_BINS + FLANGE_TOL_MM
 
 
 @dataclass(frozen=True)
@@ -192,9 +193,15 @@ def section_mismatch(found: FloatArray, design: FloatArray) -> bool:
     """True when a found section (wall, flange, height) clearly differs from a design one.
 
     Each number is compared where both are known, within its tolerance plus
-    ``TOL_FRACTION`` of the larger value.
+    ``TOL_FRACTION`` of the larger value. The wall is not compared when either flange
+    is shorter than ``SHORT_FLANGE_MM``: a rise that close to the seam falls into the
+    wall's bins or not by a fraction of a mm of seam position (a 2 mm heel measured as
+    the web's height); the flanges still tell a heel from a foot.
     """
+    short = any(np.isfinite(v[1]) and v[1] < SHORT_FLANGE_MM for v in (found, design))
     for k, tol in enumerate((WALL_TOL_MM, FLANGE_TOL_MM, HEIGHT_TOL_MM)):
+        if k == 0 and short:
+            continue
         f, d = float(found[k]), float(design[k])
         if np.isfinite(f) and np.isfinite(d) and abs(f - d) > tol + TOL_FRACTION * max(f, d):
             return True

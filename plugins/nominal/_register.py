@@ -32,15 +32,17 @@ Method:
    (``_assign.budget_mm2``): no placement then, and a reason saying what the rival is (a
    turn, a shift; whether the design maps onto itself) and what would settle it.
 8. The panel's word (``_evidence``), when the design file gives a skin outline or
-   seam cross-sections and the cloud was measured: of the placements nearly as good
-   as the best (step 7's budget), those the cloud contradicts are dropped — scanned
-   skin beyond the design's outline (a one-pitch shift), found seams whose
-   cross-section is unlike their design seam's (a 180° turn puts a toe where the
-   design has a heel). One placement left (or several naming every seam alike): it
-   is taken, even if another fitted the seams a little better. None left: refused
-   (the scan contradicts every placement the seams allow). Several naming seams
-   differently: ambiguous as in step 7. A best placement without a rival is taken
-   as before; the evidence only settles doubt, it never adds any.
+   seam cross-sections and the cloud was measured, before steps 6 and 7: the refined
+   placements the cloud contradicts are dropped — scanned skin beyond the design's
+   outline (a one-pitch shift), found seams whose cross-section is unlike their
+   design seam's (a 180° turn puts a toe where the design has a heel). Steps 6 and 7
+   then choose among the rest as before. None left: refused (the scan contradicts
+   every placement the seams allow). A contradicted placement is dropped even when it
+   fits the seams best by more than step 7's budget: with an extra stringer like the
+   designed ones, a one-pitch shift can fit the found seams better than the truth
+   (which a bowed stringer costs more), and only the skin's edge says it is wrong.
+   In the nominal benchmark's 180 panels the true placement was never contradicted
+   (its scanned edge at most 4.6 mm beyond the outline, threshold 15 mm).
 
 Why the budget: the panel is deformed (bow, sag, twist up to ~5 mm) and stringers
 may be built a few mm off, so the right placement leaves an RMS of 1–3 mm. A
@@ -63,7 +65,7 @@ from gluekit_plugins.nominal._assign import (
     evaluate,
     fit_projection,
 )
-from gluekit_plugins.nominal._evidence import Design, Evidence, Verdict, judge, unlike
+from gluekit_plugins.nominal._evidence import Design, Evidence, judge, unlike
 from gluekit_plugins.nominal._geometry import (
     FloatArray,
     Polylines,
@@ -148,8 +150,13 @@ def place(
     ]
     kept = _distinct(early)
     fits = [_icp(found, nominal, f.part_from_scan, gate_mm, n_curves, ICP_ITERATIONS) for f in kept]
-    best, rival = _choose(fits)
     metrics = {"hypotheses": float(len(starts)), "refined": float(len(kept))}
+    if evidence is not None and fits:
+        lengths = np.bincount(found.curve, found.weight, minlength=n_curves)
+        fits, refusal = _uncontradicted(fits, lengths, evidence, metrics)
+        if refusal:
+            return Placement(None, f"{refusal}; {SETTLE}", metrics)
+    best, rival = _choose(fits)
     if best is not None:
         metrics["best_rms_mm"] = best.rms_mm
         metrics["best_cost_mm2"] = best.cost_mm2
@@ -166,11 +173,6 @@ def place(
             f"within match_mm of the design ({nominal.lengths.sum():.0f} mm); {SETTLE}",
             metrics,
         )
-    if rival is not None and nearly_as_good(best, rival) and evidence is not None:
-        lengths = np.bincount(found.curve, found.weight, minlength=n_curves)
-        best, rival, refusal = _settle(best, fits, lengths, evidence, metrics)
-        if refusal:
-            return Placement(None, f"{refusal}; {SETTLE}", metrics)
     if rival is not None and nearly_as_good(best, rival):
         text = _ambiguity(best, rival, axes_n, nominal, curve_ids, seam_ids)
         return Placement(None, text, metrics)
@@ -181,35 +183,25 @@ def place(
     return Placement(final, "", metrics)
 
 
-def _settle(
-    best: Fit,
+def _uncontradicted(
     fits: list[Fit],
     lengths: np.ndarray,
     evidence: tuple[Evidence, Design],
     metrics: dict[str, float],
-) -> tuple[Fit, Fit | None, str]:
-    """Step 8: (the placement taken, its remaining rival or None, a refusal or "")."""
+) -> tuple[list[Fit], str]:
+    """Step 8: the refined placements the cloud does not contradict, or a refusal."""
     found, design = evidence
-    near = [f for f in fits if f is best or (f.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm))]
-    verdicts: dict[int, Verdict] = {
-        id(f): judge(f.part_from_scan, f.assignment, lengths, found, design) for f in near
-    }
-    ok = [f for f in near if not verdicts[id(f)].contradicted]
-    metrics["evidence_candidates"] = float(len(near))
-    metrics["evidence_rejected"] = float(len(near) - len(ok))
-    if not ok:
-        return (
-            best,
-            None,
-            "auto placement refused: the scan contradicts every placement the found seams "
-            f"allow (the best: {verdicts[id(best)].text()})",
-        )
-    pick = min(ok, key=lambda f: f.cost_mm2)
-    others = [f for f in ok if _conflict(f.assignment, pick.assignment)]
-    rival = min(others, key=lambda f: f.cost_mm2) if others else None
-    if rival is None:
-        return pick, None, ""
-    return pick, rival, ""
+    verdicts = [judge(f.part_from_scan, f.assignment, lengths, found, design) for f in fits]
+    ok = [f for f, v in zip(fits, verdicts, strict=True) if not v.contradicted]
+    metrics["evidence_rejected"] = float(len(fits) - len(ok))
+    if ok:
+        return ok, ""
+    best = int(np.argmin([f.cost_mm2 for f in fits]))
+    return (
+        [],
+        "auto placement refused: the scan contradicts every placement the found seams "
+        f"allow (the best: {verdicts[best].text()})",
+    )
 
 
 def design_symmetry(

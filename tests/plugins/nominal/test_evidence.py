@@ -120,3 +120,27 @@ def test_a_cloud_that_contradicts_every_placement_is_refused(tmp_path: Path) -> 
     assert report.tracker_from_part is None
     assert "the scan contradicts every placement" in report.reasons[0]
     assert "beyond the design's skin outline" in report.reasons[0]
+
+
+def test_the_outline_overrules_a_shift_the_seams_prefer(tmp_path: Path) -> None:
+    # four designed stringers, a fifth like them built at the +y end; the -y end one
+    # bowed 5 mm: shifted one pitch (found s01-s04 on design s00-s03, the bowed one
+    # left over) fits the found seams better than the truth, by more than the doubt
+    # budget; the sections are alike; only the skin's edge tells
+    four = Design(EVEN.centres[:4], EVEN.offsets[:4], EVEN.length_mm, kinds=EVEN.kinds)
+    tracker_from_part = random_rigid(np.random.default_rng(9))
+    deform = Deform(bow_mm=(5.0, 0.0, 0.0, 0.0), extra_centres=(300.0,))
+    curves, truth = found_curves(four, deform, tracker_from_part)
+    truth = {f: s for f, s in truth.items() if s.startswith("s")}  # the extra: unexpected
+    cloud = z_cloud(EVEN, (-380.0, 380.0), tracker_from_part, deform=Deform(bow_mm=(5.0,)))
+    lay = layout(four, step_mm=2.0)
+
+    def run(outline: np.ndarray | None) -> NominalReport:
+        path = write_csv(tmp_path / "four.csv", with_evidence(lay, outline, Z_SECTIONS))
+        return _run(NominalParams.model_validate({"seams": str(path)}), curves, cloud)
+
+    assert run(None).assignment != truth  # seams and sections alone: not the truth
+    report = run(rectangle(EVEN.length_mm, -400.0, 400.0))
+    assert _right(report, truth), report.reasons
+    assert set(report.unexpected) == {f for f in (c.seam_id for c in curves) if f not in truth}
+    assert report.metrics["evidence_rejected"] >= 1
