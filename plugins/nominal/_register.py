@@ -29,8 +29,10 @@ Method:
 7. Ambiguity. The runner-up (lowest cost among placements assigning some found
    seam to another nominal seam) is nearly as good when its extra cost is within
    the budget of raising the best's matched RMS r to 1.3 r + 0.5 mm
-   (``_assign.budget_mm2``): no placement then, and a reason saying what the rival is (a
-   turn, a shift; whether the design maps onto itself) and what would settle it.
+   (``_assign.budget_mm2``), or when it is plausible on its own (``plausible``: as much
+   found length matched at an RMS a deformed panel leaves): no placement then, and a
+   reason saying what the rival is (a turn, a shift; whether the design maps onto
+   itself) and what would settle it.
 8. The panel's word (``_evidence``), when the design file gives a skin outline or
    seam cross-sections and the cloud was measured, before steps 6 and 7: the refined
    placements the cloud contradicts are dropped — scanned skin beyond the design's
@@ -88,6 +90,8 @@ POLISH_ITERATIONS = 8
 SYMMETRY_MM = 1.0
 MIN_PLACED = 0.3  # of the found or the design length, whichever is less
 SYMMETRY_FRACTION = 0.95
+PLAUSIBLE_FRACTION = 0.98
+PLAUSIBLE_RMS_MM = 4.0
 SETTLE = (
     "give tracker_from_part (the fixture's placement, e.g. from tooling balls) in the "
     "recipe's nominal section or the cell"
@@ -300,13 +304,29 @@ def _choose(fits: list[Fit]) -> tuple[Fit | None, Fit | None]:
 
 
 def nearly_as_good(best: Fit, other: Fit | None) -> bool:
-    """The runner-up's extra cost is within the deformation budget of the best's RMS.
+    """The runner-up's extra cost is within the deformation budget of the best's RMS,
+    or it is a plausible layout on its own (``plausible``).
 
     The budget (``_assign.budget_mm2``) is what raising the best's matched RMS r to
     1.3 r + 0.5 mm would add: unmatched length (an extra stringer, a missing one) costs
     the same in every placement and does not widen it.
     """
-    return other is not None and other.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm)
+    if other is None:
+        return False
+    return other.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm) or plausible(best, other)
+
+
+def plausible(best: Fit, other: Fit) -> bool:
+    """``other`` matches as much found length as ``best`` (within ``PLAUSIBLE_FRACTION``,
+    kind and section mismatches not counted) at an RMS a deformed panel can leave
+    (``PLAUSIBLE_RMS_MM``): then it could be the truth however much better ``best``
+    fits. Why: a stringer bowed 5 mm costs the right placement an RMS of ~3 mm; with
+    an extra stringer like the designed ones, a one-pitch shift that leaves the bowed
+    one over fits better than the truth by more than the budget.
+    """
+    mine = best.matched_mm - best.kind_mismatch_mm
+    theirs = other.matched_mm - other.kind_mismatch_mm
+    return theirs >= PLAUSIBLE_FRACTION * mine and other.rms_mm <= PLAUSIBLE_RMS_MM
 
 
 def _conflict(a: tuple[int, ...], b: tuple[int, ...]) -> bool:

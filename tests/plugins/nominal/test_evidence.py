@@ -139,7 +139,10 @@ def test_the_outline_overrules_a_shift_the_seams_prefer(tmp_path: Path) -> None:
         path = write_csv(tmp_path / "four.csv", with_evidence(lay, outline, Z_SECTIONS))
         return _run(NominalParams.model_validate({"seams": str(path)}), curves, cloud)
 
-    assert run(None).assignment != truth  # seams and sections alone: not the truth
+    # seams and sections alone: the shift fits best, but the truth is a plausible
+    # layout too (all found length matched at an RMS a 5 mm bow leaves): refused
+    alone = run(None)
+    assert alone.tracker_from_part is None and "shifted" in alone.reasons[0], alone.reasons
     report = run(rectangle(EVEN.length_mm, -400.0, 400.0))
     assert _right(report, truth), report.reasons
     assert set(report.unexpected) == {f for f in (c.seam_id for c in curves) if f not in truth}
