@@ -393,13 +393,19 @@ def _ambiguity(
     if np.all(nominal.kinds < 0):
         hint += "; seam kinds (a kind column, web or step) in the nominal file may also tell"
     example = _example(best.assignment, rival.assignment, curve_ids, seam_ids)
+    close = rival.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm)
+    how = (
+        "nearly as well"
+        if close
+        else f"within what deformation leaves (as much matched, RMS <= {PLAUSIBLE_RMS_MM:g} mm)"
+    )
     if symmetric(nominal, rel):
         return (
             f"auto placement ambiguous: the design is symmetric: {what} it is the same layout "
             f"with other seam names ({example}), so no scan can tell them apart: {hint}"
         )
     return (
-        f"auto placement ambiguous: the design {what} fits the found seams nearly as well "
+        f"auto placement ambiguous: the design {what} fits the found seams {how} "
         f"(RMS {rival.rms_mm:.2f} vs {best.rms_mm:.2f} mm, {rival.matched_mm:.0f} vs "
         f"{best.matched_mm:.0f} mm matched) but names them differently ({example}); the found "
         f"seams cannot tell these apart: {hint}"
