@@ -24,12 +24,27 @@ Method:
    all, to convergence for the best ``MAX_REFINED`` distinct assignments.
 6. Choice. Cost of a placement: the mean over all found length of min(distance,
    match_mm)² — matched length and RMS in one number (a found seam left over costs
-   match_mm²). The lowest cost wins.
+   match_mm², and so does one whose kind or measured cross-section contradicts its
+   seam's, ``_assign``). The lowest cost wins.
 7. Ambiguity. The runner-up (lowest cost among placements assigning some found
    seam to another nominal seam) is nearly as good when its extra cost is within
    the budget of raising the best's matched RMS r to 1.3 r + 0.5 mm
-   (``_assign.budget_mm2``): no placement then, and a reason saying what the rival is (a
-   turn, a shift; whether the design maps onto itself) and what would settle it.
+   (``_assign.budget_mm2``), or when it is plausible on its own (``plausible``: as much
+   found length matched at an RMS a deformed panel leaves): no placement then, and a
+   reason saying what the rival is (a turn, a shift; whether the design maps onto
+   itself) and what would settle it.
+8. The panel's word (``_evidence``), when the design file gives a skin outline or
+   seam cross-sections and the cloud was measured, before steps 6 and 7: the refined
+   placements the cloud contradicts are dropped — scanned skin beyond the design's
+   outline (a one-pitch shift), found seams whose cross-section is unlike their
+   design seam's (a 180° turn puts a toe where the design has a heel). Steps 6 and 7
+   then choose among the rest as before. None left: refused (the scan contradicts
+   every placement the seams allow). A contradicted placement is dropped even when it
+   fits the seams best by more than step 7's budget: with an extra stringer like the
+   designed ones, a one-pitch shift can fit the found seams better than the truth
+   (which a bowed stringer costs more), and only the skin's edge says it is wrong.
+   In the nominal benchmark's 180 panels the true placement was never contradicted
+   (its scanned edge at most 4.6 mm beyond the outline, threshold 15 mm).
 
 Why the budget: the panel is deformed (bow, sag, twist up to ~5 mm) and stringers
 may be built a few mm off, so the right placement leaves an RMS of 1–3 mm. A
@@ -42,7 +57,7 @@ spaced, identical, full-length stringers turned 180°), and a missing end string
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from gluekit_plugins.nominal._assign import (
@@ -52,6 +67,7 @@ from gluekit_plugins.nominal._assign import (
     evaluate,
     fit_projection,
 )
+from gluekit_plugins.nominal._evidence import Design, Evidence, judge, unlike
 from gluekit_plugins.nominal._geometry import (
     FloatArray,
     Polylines,
@@ -74,6 +90,8 @@ POLISH_ITERATIONS = 8
 SYMMETRY_MM = 1.0
 MIN_PLACED = 0.3  # of the found or the design length, whichever is less
 SYMMETRY_FRACTION = 0.95
+PLAUSIBLE_FRACTION = 0.98
+PLAUSIBLE_RMS_MM = 4.0
 SETTLE = (
     "give tracker_from_part (the fixture's placement, e.g. from tooling balls) in the "
     "recipe's nominal section or the cell"
@@ -96,11 +114,13 @@ def place(
     gate_mm: float,
     curve_ids: list[str],
     seam_ids: list[str],
+    evidence: tuple[Evidence, Design] | None = None,
 ) -> Placement:
     """Place the design: hypotheses on ``found`` (coarse samples), polish on ``fine``.
 
     ``curve_ids`` name the found curves (``Samples.curve`` indexes them),
-    ``seam_ids`` the nominal polylines; both only for the messages.
+    ``seam_ids`` the nominal polylines; both only for the messages. ``evidence``:
+    the cloud's (scan frame, per found curve) and the design's (step 8).
     """
     n_curves = len(curve_ids)
     if len(found.points) == 0:
@@ -134,8 +154,13 @@ def place(
     ]
     kept = _distinct(early)
     fits = [_icp(found, nominal, f.part_from_scan, gate_mm, n_curves, ICP_ITERATIONS) for f in kept]
-    best, rival = _choose(fits)
     metrics = {"hypotheses": float(len(starts)), "refined": float(len(kept))}
+    if evidence is not None and fits:
+        lengths = np.bincount(found.curve, found.weight, minlength=n_curves)
+        fits, refusal = _uncontradicted(fits, lengths, evidence, metrics)
+        if refusal:
+            return Placement(None, f"{refusal}; {SETTLE}", metrics)
+    best, rival = _choose(fits)
     if best is not None:
         metrics["best_rms_mm"] = best.rms_mm
         metrics["best_cost_mm2"] = best.cost_mm2
@@ -162,11 +187,36 @@ def place(
     return Placement(final, "", metrics)
 
 
-def design_symmetry(nominal: Polylines, seam_ids: list[str], gate_mm: float) -> str:
+def _uncontradicted(
+    fits: list[Fit],
+    lengths: np.ndarray,
+    evidence: tuple[Evidence, Design],
+    metrics: dict[str, float],
+) -> tuple[list[Fit], str]:
+    """Step 8: the refined placements the cloud does not contradict, or a refusal."""
+    found, design = evidence
+    verdicts = [judge(f.part_from_scan, f.assignment, lengths, found, design) for f in fits]
+    ok = [f for f, v in zip(fits, verdicts, strict=True) if not v.contradicted]
+    metrics["evidence_rejected"] = float(len(fits) - len(ok))
+    if ok:
+        return ok, ""
+    best = int(np.argmin([f.cost_mm2 for f in fits]))
+    return (
+        [],
+        "auto placement refused: the scan contradicts every placement the found seams "
+        f"allow (the best: {verdicts[best].text()})",
+    )
+
+
+def design_symmetry(
+    nominal: Polylines, seam_ids: list[str], gate_mm: float, design: Design | None = None
+) -> str:
     """The reason every auto placement of this design would be refused, or "".
 
     The design placed against itself: if another placement with other names fits
-    as well, no scan can tell the seams apart (``place``'s "design is symmetric").
+    as well, no scan can tell the seams apart (``place``'s "design is symmetric");
+    with the design's outline and sections (``design``) as its own scan's evidence,
+    a placement they contradict does not count.
     """
     n = len(nominal.points)
     skin = nominal.skin
@@ -176,8 +226,11 @@ def design_symmetry(nominal: Polylines, seam_ids: list[str], gate_mm: float) -> 
     own = Samples(
         nominal.points, nominal.seam, nominal.s, nominal.weights(), skin, wall, _own_kinds(nominal)
     )
+    if design is not None:
+        own = replace(own, unlike=unlike(design.as_found(), design))
     coarse = thin(own, max(1, n // 1000))
-    reason = place(coarse, own, nominal, gate_mm, seam_ids, seam_ids).reason
+    evidence = None if design is None else (design.as_found(), design)
+    reason = place(coarse, own, nominal, gate_mm, seam_ids, seam_ids, evidence).reason
     return reason if "design is symmetric" in reason else ""
 
 
@@ -251,13 +304,29 @@ def _choose(fits: list[Fit]) -> tuple[Fit | None, Fit | None]:
 
 
 def nearly_as_good(best: Fit, other: Fit | None) -> bool:
-    """The runner-up's extra cost is within the deformation budget of the best's RMS.
+    """The runner-up's extra cost is within the deformation budget of the best's RMS,
+    or it is a plausible layout on its own (``plausible``).
 
     The budget (``_assign.budget_mm2``) is what raising the best's matched RMS r to
     1.3 r + 0.5 mm would add: unmatched length (an extra stringer, a missing one) costs
     the same in every placement and does not widen it.
     """
-    return other is not None and other.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm)
+    if other is None:
+        return False
+    return other.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm) or plausible(best, other)
+
+
+def plausible(best: Fit, other: Fit) -> bool:
+    """``other`` matches as much found length as ``best`` (within ``PLAUSIBLE_FRACTION``,
+    kind and section mismatches not counted) at an RMS a deformed panel can leave
+    (``PLAUSIBLE_RMS_MM``): then it could be the truth however much better ``best``
+    fits. Why: a stringer bowed 5 mm costs the right placement an RMS of ~3 mm; with
+    an extra stringer like the designed ones, a one-pitch shift that leaves the bowed
+    one over fits better than the truth by more than the budget.
+    """
+    mine = best.matched_mm - best.kind_mismatch_mm
+    theirs = other.matched_mm - other.kind_mismatch_mm
+    return theirs >= PLAUSIBLE_FRACTION * mine and other.rms_mm <= PLAUSIBLE_RMS_MM
 
 
 def _conflict(a: tuple[int, ...], b: tuple[int, ...]) -> bool:
@@ -324,13 +393,19 @@ def _ambiguity(
     if np.all(nominal.kinds < 0):
         hint += "; seam kinds (a kind column, web or step) in the nominal file may also tell"
     example = _example(best.assignment, rival.assignment, curve_ids, seam_ids)
+    close = rival.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm)
+    how = (
+        "nearly as well"
+        if close
+        else f"within what deformation leaves (as much matched, RMS <= {PLAUSIBLE_RMS_MM:g} mm)"
+    )
     if symmetric(nominal, rel):
         return (
             f"auto placement ambiguous: the design is symmetric: {what} it is the same layout "
             f"with other seam names ({example}), so no scan can tell them apart: {hint}"
         )
     return (
-        f"auto placement ambiguous: the design {what} fits the found seams nearly as well "
+        f"auto placement ambiguous: the design {what} fits the found seams {how} "
         f"(RMS {rival.rms_mm:.2f} vs {best.rms_mm:.2f} mm, {rival.matched_mm:.0f} vs "
         f"{best.matched_mm:.0f} mm matched) but names them differently ({example}); the found "
         f"seams cannot tell these apart: {hint}"
