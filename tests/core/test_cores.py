@@ -6,6 +6,7 @@ import logging
 import os
 import threading
 import warnings
+from typing import Any
 
 import pytest
 
@@ -31,13 +32,12 @@ def _work(item: int, ctx: RunContext | None) -> tuple[int, int]:
 #: set by a forked child once it has done an item; the parent's items wait for it, so the
 #: test does not depend on how fast a child starts (the parent could otherwise take every
 #: item of a quick map before the child runs: both processes would not be seen working)
-_PARENT = os.getpid()
-_A_CHILD_WORKED = cores.mp.get_context("fork").Event() if hasattr(os, "fork") else None
+_A_CHILD_WORKED: Any = None
+_PARENT = 0
 
 
 def _work_beside_a_child(item: int, ctx: RunContext | None) -> tuple[int, int]:
     """``_work``, the parent's items only once a child has done one."""
-    assert _A_CHILD_WORKED is not None
     if os.getpid() != _PARENT:
         _A_CHILD_WORKED.set()
     else:
@@ -45,18 +45,48 @@ def _work_beside_a_child(item: int, ctx: RunContext | None) -> tuple[int, int]:
     return _work(item, ctx)
 
 
-def test_results_and_messages_in_item_order(two_cores: None, caplog) -> None:
+def _ordered_map_in_this_process(conn: Any) -> None:
+    """Send fork_map's output of ``_work_beside_a_child`` over 40 items here, as on two cores."""
+    global _A_CHILD_WORKED, _PARENT
+    _A_CHILD_WORKED, _PARENT = cores.mp.get_context("fork").Event(), os.getpid()
+    cores.usable_cores = lambda: 2
+    records: list[logging.LogRecord] = []
+    handler = logging.Handler(logging.WARNING)
+    handler.emit = records.append  # type: ignore[method-assign]
+    logging.getLogger("gluekit").addHandler(handler)
     ctx = RunContext(stage="check[0]:reach")
+    out = cores.fork_map(_work_beside_a_child, list(range(40)), ctx)
+    conn.send(
+        {
+            "values": [v for v, _ in out],
+            "pids": {pid for _, pid in out},
+            "messages": [(m.text, m.level, m.stage) for m in ctx.messages],
+            "logged": [r.getMessage() for r in records],
+        }
+    )
+
+
+def test_results_and_messages_in_item_order() -> None:
+    """In a fresh interpreter, not a daemon (a pool's worker is one): the test process may
+    hold other threads (an earlier test's Dask loop), where fork_map rightly runs serially."""
+    if "fork" not in cores.mp.get_all_start_methods():
+        pytest.skip("no fork on this platform")
+    spawn = cores.mp.get_context("spawn")
+    mine, theirs = spawn.Pipe()
+    proc = spawn.Process(target=_ordered_map_in_this_process, args=(theirs,), daemon=False)
+    proc.start()
+    try:
+        assert mine.poll(120.0), "the fresh process sent nothing in 120 s"
+        got = mine.recv()
+    finally:
+        proc.join(10.0)
+        proc.kill()
     items = list(range(40))
-    with caplog.at_level(logging.WARNING, logger="gluekit"):
-        out = cores.fork_map(_work_beside_a_child, items, ctx)
-    assert [v for v, _ in out] == [i * i for i in items]
-    assert len({pid for _, pid in out}) == 2  # both processes took items
+    assert got["values"] == [i * i for i in items]
+    assert len(got["pids"]) == 2  # both processes took items
     expected = [f"item {i} is odd" for i in items if i % 2]
-    assert [m.text for m in ctx.messages] == expected
-    assert {(m.level, m.stage) for m in ctx.messages} == {("warning", "check[0]:reach")}
-    logged = [r.getMessage() for r in caplog.records if r.name == "gluekit"]  # ctx.logger
-    assert logged == [f"[check[0]:reach] {t}" for t in expected]
+    assert got["messages"] == [(t, "warning", "check[0]:reach") for t in expected]
+    assert got["logged"] == [f"[check[0]:reach] {t}" for t in expected]  # ctx.logger
 
 
 def test_serial_without_fork_safety(two_cores: None) -> None:
