@@ -91,16 +91,18 @@ def test_results_and_messages_in_item_order() -> None:
 
 def test_serial_without_fork_safety(two_cores: None) -> None:
     """Another Python thread running: no child (its locks would be copied held)."""
+    before = cores.fork_workers()  # 1 already when an earlier test left a thread running
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)
     other.start()
     try:
+        assert cores.fork_workers() == 1
         out = cores.fork_map(_work, [1, 2, 3])
     finally:
         stop.set()
         other.join()
     assert {pid for _, pid in out} == {os.getpid()}
-    assert cores.fork_workers() == 2
+    assert cores.fork_workers() == before
 
 
 def _fails_in_child(item: int, ctx: object) -> int:
