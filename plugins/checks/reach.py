@@ -20,8 +20,9 @@ Frames: tool paths and readback are ``robot_from_tcp`` (mm), robot frame =
 the cell's world; ``world_from_base`` places the controller's base frame
 in it. The cloud (scan frame) is mapped with ``robot_from_tracker``.
 
-Both halves use the cores this process may (``gluekit.api.fork_map``): the solve per
-path, the check per seam with the gun clearance of every pose as one more job beside
+Both halves, and the ``margins`` extra (a track's positions rated), use the cores this
+process may (``gluekit.api.fork_map``): the solve and the margins per path, the check per
+seam with the gun clearance of every pose as one more job beside
 the seams (its KD-tree built once; a seam's other tests do not need it).
 """
 
@@ -394,7 +395,12 @@ def margins(
         return None
     rails, settings = setup
     lim = (params.joint_margin_deg, params.min_manipulability)
-    return [pose_margins(*on_carriage(rails, p), settings, *lim) for p in paths]
+    seen = [on_carriage(rails, p) for p in paths]  # the arms built here, before the split
+
+    def one(i: int, _ctx: Any) -> tuple[np.ndarray, np.ndarray]:
+        return pose_margins(*seen[i], settings, *lim)
+
+    return fork_map(one, range(len(paths)))
 
 
 def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: Any) -> CheckReport:
