@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from gluekit.geometry.polyline import arc_length_mm
 from gluekit.naming import Naming
 from gluekit.plugin import Message
 from gluekit.types import Curve, ExpectedSeam, NominalReport, SeamPoints
@@ -174,7 +175,7 @@ def _trim(seam: SeamPoints, expected: list[ExpectedSeam], ctx: Any) -> SeamPoint
         )
         return None
     i, j = int(idx[0]), int(idx[-1]) + 1
-    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(seam.points, axis=0), axis=1))]
+    arc = arc_length_mm(seam.points)
     s0, s1 = arc[i], arc[j - 1]
     g = np.asarray(seam.gaps_mm).reshape(-1, 2)
     g = np.clip(g[(g[:, 1] > s0) & (g[:, 0] < s1)], s0, s1) - s0

@@ -12,7 +12,7 @@ from gluekit_plugins.extractors import _labels
 from gluekit_plugins.extractors._grouped import running_median
 from numpy.typing import NDArray
 
-from gluekit.api import FloatArray, RunContext, SeamPoints
+from gluekit.api import FloatArray, RunContext, SeamPoints, arc_length_mm
 
 if TYPE_CHECKING:
     from gluekit_plugins.extractors._locate import Located
@@ -131,7 +131,7 @@ def suspect_runs(share: FloatArray, pts: FloatArray) -> FloatArray:
     ``SUSPECT_MIN_MM`` long."""
     if len(pts) < 2:
         return np.zeros((0, 2))
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+    s = arc_length_mm(pts)
     bad = np.r_[False, running_median(share, SUSPECT_HALF) >= SUSPECT_SHARE, False]
     edges = np.flatnonzero(np.diff(bad.astype(np.int8)))
     runs = np.c_[s[edges[::2]], s[edges[1::2] - 1]]

@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from gluekit.api import Curve, FloatArray
+from gluekit.api import Curve, FloatArray, arc_length_mm
 
 IntArray = NDArray[np.int64]
 #: Seam kinds as small integers (``Polylines.kinds``, ``Samples.kind``); -1: not known.
@@ -65,8 +65,7 @@ def resample(
     Unlike ``densify`` this drops the polyline's own vertices between the stations
     (a chord error of ~step²/8R on a curve of radius R): for searches, not distances.
     """
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    s = arc_length_mm(points)
     st = np.linspace(0.0, s[-1], max(2, int(np.ceil(s[-1] / step_mm)) + 1))
     out = np.stack([np.interp(st, s, points[:, k]) for k in range(3)], axis=1)
     vecs = [
