@@ -77,6 +77,20 @@ acceptance 0.15 → 0.14, solve 0.40 → 0.37, post 0.26 → 0.25, reach check 1
 not met: ~10 CPU s are left, about 1 s of them imports (scipy alone 0.4 s) and 4 s the
 extractor, of which the fits use both cores.
 
+Measured 2026-12-25 on an idle machine (load average 1.0-1.4: the benchmark's own run;
+nothing else running), main after the speed5, trackfull and placecloud merges (0e798fb
+and its test fixes, before 95e2591 forked the track's ratings):
+the 5 M-point speed panel (``--no-paper --scan PLY``, 4.99 M points), three runs: 10.3 /
+10.5 / 11.4 s wall, 13.1 / 13.5 / 14.4 CPU s (extract 3.3-4.3 s wall, 4.7-5.9 CPU s;
+radius outlier 0.85-1.02 s; reach check 0.65-0.96 s; start-up, imports and writing
+2.4-2.7 s), 451 MB, held (a 1.67 m panel beyond one arm's reach) — the 5 s target is
+not met; with the track cell: released, 15.5 s wall (the 7 rail positions rated before
+the ratings were forked). 40 M points (``--full-size --sizes 40 --cache DIR``, the scan
+made in the cell): fixed FANUC cell 45.2 s wall, 61.4 CPU s, 2875 MB (72 MB per M
+points), held (out of one arm's reach), 16 seams; the track cell 70.3 s wall, 83.0 CPU s,
+2875 MB, **released**, 16 seams — of that, 26 s were the 7 rail positions rated one
+after the other on one core (now per path over both cores).
+
 Usage: ``python benchmarks/speed.py [--points 5e6 | --scan PLY] [--no-paper]
 [--paper-timeout 1800] [--one-core] [--full-size [--sizes 5,10,20,40] [--cache DIR]]
 [--cell CELL]``.
