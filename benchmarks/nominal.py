@@ -38,6 +38,22 @@ the cloud's evidence next to them (the scan simulated and filtered again: ~5 s a
 the first time); the evidence mode's CPU time is the placement's, without measuring
 the evidence (``_evidence.summarize``, ~0.3-1 s a panel, paid by ``run``).
 
+Measured 2026-12-25, mode "+ outline + sections (cloud)" (whole-panel-symmetric panels
+must be refused: refusing them is the right answer), wrong 0 on every set:
+
+=======================  ===========  ================  ==========================
+seeds                    decidable    right             whole panel symmetric
+=======================  ===========  ================  ==========================
+5000-5119 (tuned on)     106          106 (100 %)       14, all refused
+6000-6059 (tuned on)     53           53 (100 %)        7, all refused
+6100-6159 (held out)     49           48 (98.0 %)       11, all refused
+7000-7119 (held out)     106          103 (97.2 %)      14, all refused
+=======================  ===========  ================  ==========================
+
+The held-out misses are refusals (a 180° turn the outline and sections did not
+contradict enough), never wrong names: 151 of 155 held-out decidable panels (97.4 %)
+right, short of the 99 % target. Seams-only modes on 7000-7119: 72.6 % (normals + kinds).
+
 Usage: ``python benchmarks/nominal.py [--panels 120] [--seed-from 5000] [--jobs 2]
 [--cache out/bench-nominal]``.
 """
