@@ -89,7 +89,9 @@ the ratings were forked). 40 M points (``--full-size --sizes 40 --cache DIR``, t
 made in the cell): fixed FANUC cell 45.2 s wall, 61.4 CPU s, 2875 MB (72 MB per M
 points), held (out of one arm's reach), 16 seams; the track cell 70.3 s wall, 83.0 CPU s,
 2875 MB, **released**, 16 seams — of that, 26 s were the 7 rail positions rated one
-after the other on one core (now per path over both cores).
+after the other on one core; with the ratings per path over both cores (95e2591, load
+1.3): 62.7 s wall, 91.8 CPU s, released, the ratings 18.2 s wall (34.9 CPU s: the
+forked children's IK costs more CPU than one process's).
 
 Usage: ``python benchmarks/speed.py [--points 5e6 | --scan PLY] [--no-paper]
 [--paper-timeout 1800] [--one-core] [--full-size [--sizes 5,10,20,40] [--cache DIR]]
