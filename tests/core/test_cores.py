@@ -45,48 +45,101 @@ def _work_beside_a_child(item: int, ctx: RunContext | None) -> tuple[int, int]:
     return _work(item, ctx)
 
 
-def _ordered_map_in_this_process(conn: Any) -> None:
-    """Send fork_map's output of ``_work_beside_a_child`` over 40 items here, as on two cores."""
-    global _A_CHILD_WORKED, _PARENT
-    _A_CHILD_WORKED, _PARENT = cores.mp.get_context("fork").Event(), os.getpid()
-    cores.usable_cores = lambda: 2
+def _ordered_map() -> dict[str, Any]:
+    """fork_map's output of ``_work_beside_a_child`` over 40 items (see ``_send_from_here``)."""
     records: list[logging.LogRecord] = []
     handler = logging.Handler(logging.WARNING)
     handler.emit = records.append  # type: ignore[method-assign]
     logging.getLogger("gluekit").addHandler(handler)
     ctx = RunContext(stage="check[0]:reach")
     out = cores.fork_map(_work_beside_a_child, list(range(40)), ctx)
-    conn.send(
-        {
-            "values": [v for v, _ in out],
-            "pids": {pid for _, pid in out},
-            "messages": [(m.text, m.level, m.stage) for m in ctx.messages],
-            "logged": [r.getMessage() for r in records],
-        }
-    )
+    return {
+        "values": [v for v, _ in out],
+        "pids": {pid for _, pid in out},
+        "messages": [(m.text, m.level, m.stage) for m in ctx.messages],
+        "logged": [r.getMessage() for r in records],
+    }
 
 
-def test_results_and_messages_in_item_order() -> None:
-    """In a fresh interpreter, not a daemon (a pool's worker is one): the test process may
-    hold other threads (an earlier test's Dask loop), where fork_map rightly runs serially."""
+def _send_from_here(conn: Any, name: str) -> None:
+    """Run the module's function ``name`` here (a fresh interpreter), as on two cores, with
+    the parent's items waiting for a child's first; send what it returns."""
+    global _A_CHILD_WORKED, _PARENT
+    _A_CHILD_WORKED, _PARENT = cores.mp.get_context("fork").Event(), os.getpid()
+    cores.usable_cores = lambda: 2
+    conn.send(globals()[name]())
+
+
+def _in_a_fresh_process(name: str) -> Any:
+    """What ``_send_from_here(name)`` sends, from a fresh interpreter that is not a daemon
+    (a pool's worker is one): the test process may hold other threads (an earlier test's
+    Dask loop), where fork_map rightly runs serially."""
     if "fork" not in cores.mp.get_all_start_methods():
         pytest.skip("no fork on this platform")
     spawn = cores.mp.get_context("spawn")
     mine, theirs = spawn.Pipe()
-    proc = spawn.Process(target=_ordered_map_in_this_process, args=(theirs,), daemon=False)
+    proc = spawn.Process(target=_send_from_here, args=(theirs, name), daemon=False)
     proc.start()
     try:
         assert mine.poll(120.0), "the fresh process sent nothing in 120 s"
-        got = mine.recv()
+        return mine.recv()
     finally:
         proc.join(10.0)
         proc.kill()
+
+
+def test_results_and_messages_in_item_order() -> None:
+    got = _in_a_fresh_process("_ordered_map")
     items = list(range(40))
     assert got["values"] == [i * i for i in items]
     assert len(got["pids"]) == 2  # both processes took items
     expected = [f"item {i} is odd" for i in items if i % 2]
     assert got["messages"] == [(t, "warning", "check[0]:reach") for t in expected]
     assert got["logged"] == [f"[check[0]:reach] {t}" for t in expected]  # ctx.logger
+
+
+def _failing_children_map() -> dict[str, Any]:
+    """Every item a child takes raises there; the parent's items wait for one of them."""
+
+    def fails_in_a_child(item: int, ctx: object) -> tuple[int, int]:
+        if os.getpid() != _PARENT:
+            _A_CHILD_WORKED.set()
+            raise ValueError(f"item {item} failed in a child")
+        _A_CHILD_WORKED.wait(timeout=60.0)
+        return item, os.getpid()
+
+    out = cores.fork_map(fails_in_a_child, list(range(10)))
+    return {"out": out, "here": os.getpid(), "child_tried": _A_CHILD_WORKED.is_set()}
+
+
+def test_a_childs_failed_items_are_done_again_here() -> None:
+    got = _in_a_fresh_process("_failing_children_map")
+    assert got["child_tried"]
+    assert got["out"] == [(i, got["here"]) for i in range(10)]
+
+
+def _childs_warnings_map() -> dict[str, Any]:
+    def warns(item: int, ctx: object) -> int:
+        if os.getpid() != _PARENT:
+            _A_CHILD_WORKED.set()
+        else:
+            _A_CHILD_WORKED.wait(timeout=60.0)
+        warnings.warn(f"careful with {item} (pid {os.getpid()})", RuntimeWarning, stacklevel=1)
+        return item
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = cores.fork_map(warns, list(range(6)))
+    return {"out": out, "here": os.getpid(), "warned": [str(w.message) for w in caught]}
+
+
+def test_a_childs_python_warnings_reach_here() -> None:
+    got = _in_a_fresh_process("_childs_warnings_map")
+    assert got["out"] == list(range(6))
+    assert sorted(w.split(" (pid")[0] for w in got["warned"]) == [
+        f"careful with {i}" for i in range(6)
+    ]
+    assert any(f"(pid {got['here']})" not in w for w in got["warned"])  # some from a child
 
 
 def test_serial_without_fork_safety(two_cores: None) -> None:
@@ -114,15 +167,3 @@ def _fails_in_child(item: int, ctx: object) -> int:
 def test_an_item_raising_in_a_child_raises_here(two_cores: None) -> None:
     with pytest.raises(ValueError, match=f"item 3 cannot be done \\(pid {os.getpid()}\\)"):
         cores.fork_map(_fails_in_child, list(range(8)))
-
-
-def _warns(item: int, ctx: object) -> int:
-    warnings.warn(f"careful with {item}", RuntimeWarning, stacklevel=1)
-    return item
-
-
-def test_a_childs_python_warnings_are_issued_here(two_cores: None) -> None:
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        assert cores.fork_map(_warns, list(range(6))) == list(range(6))
-    assert sorted(str(w.message) for w in caught) == [f"careful with {i}" for i in range(6)]
