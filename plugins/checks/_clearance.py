@@ -16,7 +16,6 @@ truth (exact when the closest point is among the candidates, the usual case).
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,8 +48,9 @@ class Clearance:
     robot_from_cloud : 4×4 (mm) mapping the cloud into the robot frame of the
         poses; None when the cloud is already in it. Only the points near the
         region are mapped.
-    background : build on a second thread from the start (below); False: on the first
-        query, in its thread (for a caller that forks: no other thread may run then).
+
+    The cloud is cropped, thinned and put in a KD-tree on the first query, in the
+    process that asks (the reach check's clearance job, beside the seams' jobs).
     """
 
     def __init__(
@@ -59,41 +59,29 @@ class Clearance:
         gun: GunShape,
         region_mm: FloatArray,
         robot_from_cloud: FloatArray | None = None,
-        background: bool = True,
     ) -> None:
         self.gun = gun
+        self._args = (points, region_mm, robot_from_cloud)
         self._points: FloatArray | None = None
         self._tree: cKDTree | None = None
-        self._failed: BaseException | None = None
-        self._args = (points, region_mm, robot_from_cloud)
-        self._build: threading.Thread | None = None
-        if background:
-            # Cropping, thinning and the tree are numpy sorts and scipy C++ that release
-            # the GIL: built on a second thread while the caller solves the first seam's
-            # IK (Python and Pinocchio); the first query waits for it.
-            self._build = threading.Thread(target=self._prepare, args=self._args, daemon=True)
-            self._build.start()
 
     def _prepare(
         self, points: FloatArray, region_mm: FloatArray, robot_from_cloud: FloatArray | None
     ) -> None:
-        try:
-            gun = self.gun
-            pad = gun.reach_mm + gun.cap_mm
-            lo, hi = np.asarray(region_mm[0]) - pad, np.asarray(region_mm[1]) + pad
-            pts = np.asarray(points, dtype=float)
-            m = np.eye(4) if robot_from_cloud is None else np.asarray(robot_from_cloud, float)
-            rot, shift = m[:3, :3], m[:3, 3]
-            # thinned in the cloud frame (cheaper: only the kept points are mapped)
-            pts = _thin(_near_box(pts, rot, shift, lo, hi), gun.voxel_mm)
-            pts = pts @ rot.T + shift
-            inside = np.all((pts >= lo) & (pts <= hi), axis=1)
-            self._points = np.ascontiguousarray(pts[inside])
-            # An unbalanced tree builds in less than half the time; queries are as fast here.
-            if len(self._points):
-                self._tree = cKDTree(self._points, balanced_tree=False, compact_nodes=False)
-        except BaseException as err:  # re-raised by the first query, in the caller's thread
-            self._failed = err
+        gun = self.gun
+        pad = gun.reach_mm + gun.cap_mm
+        lo, hi = np.asarray(region_mm[0]) - pad, np.asarray(region_mm[1]) + pad
+        pts = np.asarray(points, dtype=float)
+        m = np.eye(4) if robot_from_cloud is None else np.asarray(robot_from_cloud, float)
+        rot, shift = m[:3, :3], m[:3, 3]
+        # thinned in the cloud frame (cheaper: only the kept points are mapped)
+        pts = _thin(_near_box(pts, rot, shift, lo, hi), gun.voxel_mm)
+        pts = pts @ rot.T + shift
+        inside = np.all((pts >= lo) & (pts <= hi), axis=1)
+        self._points = np.ascontiguousarray(pts[inside])
+        # An unbalanced tree builds in less than half the time; queries are as fast here.
+        if len(self._points):
+            self._tree = cKDTree(self._points, balanced_tree=False, compact_nodes=False)
 
     @property
     def points(self) -> FloatArray:
@@ -109,12 +97,8 @@ class Clearance:
         return self._tree
 
     def _ready(self) -> None:
-        if self._build is not None:
-            self._build.join()
-        elif self._points is None and self._failed is None:
+        if self._points is None:
             self._prepare(*self._args)
-        if self._failed is not None:
-            raise self._failed
 
     def __call__(self, poses: FloatArray, chunk: int = 2000) -> FloatArray:
         """(M,) clearance (mm, capped at ``cap_mm``) of (M, 4, 4) TCP poses."""

@@ -159,10 +159,10 @@ def evaluate_seam(
     joints: SeamJoints,
     poses: FloatArray,
     path: Any,
-    clearance_mm: FloatArray | None,
     p: Any,
 ) -> SeamVerdict:
-    """All per-pose tests of one seam; ``p`` is the plugin's parameter object."""
+    """All per-pose tests of one seam but the gun clearance (``with_clearance`` adds it);
+    ``p`` is the plugin's parameter object."""
     spec, sid, s = arm.spec, path.seam_id, np.asarray(path.s_mm)
     q_deg = spec.controller_from_urdf(joints.q)
     ok = joints.ok
@@ -219,15 +219,16 @@ def evaluate_seam(
         unit="x",
         roles=roles,
     )
-    if clearance_mm is not None:
-        fails += clearance_failures(clearance_mm, path, p)
-    return SeamVerdict(q_deg, margin, joints.manipulability, ratio, clearance_mm, ok, fails)
+    return SeamVerdict(q_deg, margin, joints.manipulability, ratio, None, ok, fails)
 
 
-def clearance_failures(clearance_mm: FloatArray, path: Any, p: Any) -> list[CheckFailure]:
-    """Failures where the gun comes closer to the panel than ``p.min_clearance_mm``: the
-    last test of ``evaluate_seam``, the only one that needs the clearance."""
-    return failures_of(
+def with_clearance(
+    verdict: SeamVerdict, clearance_mm: FloatArray, path: Any, p: Any
+) -> SeamVerdict:
+    """``verdict`` of ``evaluate_seam`` with the gun clearance (mm, per pose) and, after
+    the other tests' failures, those where the gun comes closer to the panel than
+    ``p.min_clearance_mm``."""
+    collisions = failures_of(
         "collision",
         clearance_mm < p.min_clearance_mm,
         clearance_mm,
@@ -238,12 +239,4 @@ def clearance_failures(clearance_mm: FloatArray, path: Any, p: Any) -> list[Chec
         unit="mm",
         roles=tuple(path.roles),
     )
-
-
-def with_clearance(
-    verdict: SeamVerdict, clearance_mm: FloatArray, path: Any, p: Any
-) -> SeamVerdict:
-    """``verdict`` from ``evaluate_seam(..., None, p)`` as ``evaluate_seam`` gives it with
-    ``clearance_mm``: the same tests, then the clearance's."""
-    failures = [*verdict.failures, *clearance_failures(clearance_mm, path, p)]
-    return replace(verdict, clearance_mm=clearance_mm, failures=failures)
+    return replace(verdict, clearance_mm=clearance_mm, failures=[*verdict.failures, *collisions])

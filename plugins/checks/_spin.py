@@ -61,7 +61,7 @@ def suggest_spin(
     for deg in spin_angles(p.tool_spin_deg, p.tool_spin_steps):
         trial = spun(poses_mm, deg)
         joints = track(arm, arm.targets(trial), settings)
-        verdict = evaluate_seam(arm, joints, trial, path, None, p)
+        verdict = evaluate_seam(arm, joints, trial, path, p)
         if not any(f.what in KINEMATIC for f in verdict.failures):
             return deg
     return None

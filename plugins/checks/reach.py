@@ -243,9 +243,7 @@ def _readback_failures(path: ToolPath, rb: np.ndarray, p: ReachParams) -> list[C
     )
 
 
-def _clearance(
-    ctx: Any, checked: list[np.ndarray], p: ReachParams, background: bool = True
-) -> Clearance | None:
+def _clearance(ctx: Any, checked: list[np.ndarray], p: ReachParams) -> Clearance | None:
     cloud = getattr(ctx, "cloud", None)
     if cloud is None or len(cloud) == 0:
         ctx.warn("no scan cloud in the context: gun clearance not checked")
@@ -270,7 +268,7 @@ def _clearance(
     )
     pos = np.concatenate([c[:, :3, 3] for c in checked]) if checked else np.zeros((1, 3))
     region = np.stack([pos.min(axis=0), pos.max(axis=0)])
-    return Clearance(pts, gun, region, robot_from_cloud, background)
+    return Clearance(pts, gun, region, robot_from_cloud)
 
 
 def _summary(
@@ -421,7 +419,7 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
         checked.append(rb if use_rb else np.asarray(path.poses))
         sources[path.key] = "readback" if use_rb else "plan"
     # built on first use, by whichever process takes the clearance job below
-    clearance = _clearance(ctx, checked, params, background=False) if paths else None
+    clearance = _clearance(ctx, checked, params) if paths else None
     todo = [(path, poses) for path, poses in zip(paths, checked, strict=True) if len(poses)]
 
     # per seam: the track reading checked and its failures, the arm (built here, once) and
@@ -439,7 +437,7 @@ def run(paths: list[ToolPath], programs: list[Any], params: ReachParams, ctx: An
         joints, more = seam_joints(
             arm, path, seen, configs.get(path.key), from_rb, settings, params, sub
         )
-        verdict = evaluate_seam(arm, joints, poses, path, None, params)
+        verdict = evaluate_seam(arm, joints, poses, path, params)
         if e is not None:
             tol = params.readback_tol_mm + params.ik_tol_mm
             fails += chain_failures(rails, path, e, joints.q, poses, joints.ok, tol)
