@@ -131,13 +131,13 @@ def _edge_points(pts: FloatArray, normal: FloatArray) -> FloatArray:
 
 def _envelope(pts: FloatArray, tree: cKDTree, curve: Curve) -> FloatArray:
     """(B,) the cross-section's upper envelope at ``SECTION_BINS_MM`` (NaN: no data)."""
-    length = curve.length_mm
+    s_tab_u, s_tab_s = curve.arc_length_table()
+    length = float(s_tab_s[-1])  # curve.length_mm, from the table needed below anyway
     bins = SECTION_BINS_MM
     out = np.full(len(bins), np.nan)
     if length <= 2 * END_MM:
         return out
     n = int(min(MAX_STATIONS, max(2, length // STATION_MM)))
-    s_tab_u, s_tab_s = curve.arc_length_table()
     s = np.linspace(END_MM, length - END_MM, n)
     u = np.interp(s, s_tab_s, s_tab_u)
     p = curve.evaluate(u)
@@ -282,19 +282,27 @@ class Verdict:
     compared_mm: float
 
     @property
+    def by_edge(self) -> bool:
+        """Enough scanned edge points lie beyond the outline."""
+        return self.edge_beyond >= EDGE_MIN_POINTS
+
+    @property
+    def by_section(self) -> bool:
+        """Enough found length has a section unlike its design seam's."""
+        return self.section_mm >= max(SECTION_MIN_MM, SECTION_FRACTION * self.compared_mm)
+
+    @property
     def contradicted(self) -> bool:
-        by_edge = self.edge_beyond >= EDGE_MIN_POINTS
-        by_section = self.section_mm >= max(SECTION_MIN_MM, SECTION_FRACTION * self.compared_mm)
-        return by_edge or by_section
+        return self.by_edge or self.by_section
 
     def text(self) -> str:
         parts = []
-        if self.edge_beyond >= EDGE_MIN_POINTS:
+        if self.by_edge:
             parts.append(
                 f"{self.edge_beyond} scanned edge points beyond the design's skin outline "
                 f"(up to {self.edge_max_mm:.0f} mm)"
             )
-        if self.section_mm >= max(SECTION_MIN_MM, SECTION_FRACTION * self.compared_mm):
+        if self.by_section:
             parts.append(
                 f"{self.section_mm:.0f} of {self.compared_mm:.0f} mm of found seams with a "
                 "cross-section unlike their design seam's"
