@@ -36,12 +36,19 @@ _A_CHILD_WORKED: Any = None
 _PARENT = 0
 
 
-def _work_beside_a_child(item: int, ctx: RunContext | None) -> tuple[int, int]:
-    """``_work``, the parent's items only once a child has done one."""
+def _in_a_child() -> bool:
+    """Whether this item runs in a forked child (which says so); in the parent, first wait
+    until a child has taken an item."""
     if os.getpid() != _PARENT:
         _A_CHILD_WORKED.set()
-    else:
-        _A_CHILD_WORKED.wait(timeout=60.0)
+        return True
+    _A_CHILD_WORKED.wait(timeout=60.0)
+    return False
+
+
+def _work_beside_a_child(item: int, ctx: RunContext | None) -> tuple[int, int]:
+    """``_work``, the parent's items only once a child has done one."""
+    _in_a_child()
     return _work(item, ctx)
 
 
@@ -102,10 +109,8 @@ def _failing_children_map() -> dict[str, Any]:
     """Every item a child takes raises there; the parent's items wait for one of them."""
 
     def fails_in_a_child(item: int, ctx: object) -> tuple[int, int]:
-        if os.getpid() != _PARENT:
-            _A_CHILD_WORKED.set()
+        if _in_a_child():
             raise ValueError(f"item {item} failed in a child")
-        _A_CHILD_WORKED.wait(timeout=60.0)
         return item, os.getpid()
 
     out = cores.fork_map(fails_in_a_child, list(range(10)))
@@ -120,10 +125,7 @@ def test_a_childs_failed_items_are_done_again_here() -> None:
 
 def _childs_warnings_map() -> dict[str, Any]:
     def warns(item: int, ctx: object) -> int:
-        if os.getpid() != _PARENT:
-            _A_CHILD_WORKED.set()
-        else:
-            _A_CHILD_WORKED.wait(timeout=60.0)
+        _in_a_child()
         warnings.warn(f"careful with {item} (pid {os.getpid()})", RuntimeWarning, stacklevel=1)
         return item
 
