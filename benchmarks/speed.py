@@ -50,7 +50,7 @@ peak 2892 MB, ratings 34.7 CPU s (2.9-8.6 s per position), check 6.0 CPU s, larg
 support residual 0.092 mm. Before
 (commit 2328cc7) the 40 M run was held: the preset's random tracker pose put the panel
 up to 4.4 m out of the rail's reach (the full-size scans are now made from the sample
-cells' tracker, ``in_the_cell``, as ``make_scan`` always was: the panel on the fixture,
+cells' tracker, ``in_the_sample_cell``, as ``make_scan`` always was: the panel on the fixture,
 its stringers along the rail), and two step seams failed ``fit_residual`` (a support
 point 0.73 and 0.375 mm off the fit, mid-panel at panel x −122 and −9 mm, not at the
 edges or run-outs): single stations the neighbour test passed because it took the
@@ -122,6 +122,7 @@ from gluekit_plugins.sim import PanelSpec, simulate_panel
 from gluekit_plugins.sim.presets import preset
 from gluekit_plugins.sim.stream import stream_panel
 from gluekit_plugins.sim.writers import write_ply
+from gluekit_testkit.scans import in_the_sample_cell
 
 from gluekit.api import Cloud, RunContext
 
@@ -130,22 +131,11 @@ CELL = REPO / "recipes" / "cells" / "fanuc-m900ia.yaml"
 _cell = CELL  # --cell (e.g. the track cell, which can seal a full-size panel)
 
 
-def in_the_cell(spec: PanelSpec) -> PanelSpec:
-    """``spec`` scanned from the sample cells' tracker (``samples/calibration/truth.json``,
-    the truth behind their ``robot_from_tracker``), so the panel lies on their fixture: in
-    front of the robot, its stringers along robot x, along the track cell's travel."""
-    truth = json.loads((REPO / "samples" / "calibration" / "truth.json").read_text())
-    fixed = tuple(tuple(row) for row in truth["robot_from_tracker"])
-    return spec.model_copy(
-        update={"tracker": spec.tracker.model_copy(update={"robot_from_tracker": fixed})}
-    )
-
-
 def make_scan(points: float, folder: Path) -> tuple[Path, int]:
     """Simulate 3 Z stringers (6 step seams), long enough for ~``points`` points."""
     length = float(np.clip(600.0 * points / 1.8e6, 100.0, 5000.0))
     spec = PanelSpec.example(profile="z", skin="cylinder", stringers=3, length_mm=length)
-    scan = simulate_panel(in_the_cell(spec), seed=11)
+    scan = simulate_panel(in_the_sample_cell(spec), seed=11)
     path = write_ply(folder / "panel.ply", scan.points)
     (folder / "panel.truth.json").write_text(json.dumps(scan.truth))
     return path, len(scan.points)
@@ -154,8 +144,8 @@ def make_scan(points: float, folder: Path) -> tuple[Path, int]:
 def fullsize_spec(points_m: float) -> PanelSpec:
     """The ``fullsize-2400x8`` preset (~40 M points) cut to ~``points_m`` million points:
     length and run-outs scaled by ``points_m / 40``, same line pitch (same density);
-    scanned from the sample cells' tracker (``in_the_cell``), not the preset's random one."""
-    spec = in_the_cell(preset("fullsize-2400x8"))
+    scanned from the sample cells' tracker (``in_the_sample_cell``), not the preset's random one."""
+    spec = in_the_sample_cell(preset("fullsize-2400x8"))
     if points_m >= 40.0:
         return spec
     scale = points_m / 40.0

@@ -1,11 +1,31 @@
 """Small synthetic scans for tests and benchmarks: a stepped plane and a minimal PLY
-writer (independent of the simulator's, so the loader is tested against a second one)."""
+writer (independent of the simulator's, so the loader is tested against a second one);
+and ``in_the_sample_cell``, a simulated panel placed where the sample cells' fixture is."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from gluekit_plugins.sim import PanelSpec
+
+#: The sample calibration's truth (the tracker behind the sample cells' robot_from_tracker).
+SAMPLE_TRUTH = Path(__file__).resolve().parents[1] / "samples" / "calibration" / "truth.json"
+
+
+def in_the_sample_cell(spec: PanelSpec) -> PanelSpec:
+    """``spec`` scanned from the sample cells' tracker (``SAMPLE_TRUTH``), so the panel lies
+    on their fixture: in front of the robot, its stringers along robot x, along the track
+    cell's travel."""
+    truth = json.loads(SAMPLE_TRUTH.read_text())
+    fixed = tuple(tuple(row) for row in truth["robot_from_tracker"])
+    return spec.model_copy(
+        update={"tracker": spec.tracker.model_copy(update={"robot_from_tracker": fixed})}
+    )
 
 
 def write_ply(

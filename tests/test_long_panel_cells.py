@@ -24,6 +24,7 @@ import yaml
 from gluekit_plugins.sim import PanelSpec, ScannerSpec, simulate_panel
 from gluekit_plugins.sim.writers import write_ply
 from gluekit_testkit.parsers import parse_ls
+from gluekit_testkit.scans import in_the_sample_cell
 from scipy.spatial import cKDTree
 
 from gluekit.batch import run_batch
@@ -46,10 +47,7 @@ def planned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     scans = tmp_path_factory.mktemp("long-scans")
     scanner = ScannerSpec(line_pitch_mm=1.5, point_pitch_mm=0.4, gaps_per_pass=0.0)
     spec = PanelSpec.example("z", "flat", 1, LENGTH_MM, scanner=scanner)
-    cal = json.loads((REPO / "samples" / "calibration" / "truth.json").read_text())
-    fixed = tuple(tuple(row) for row in cal["robot_from_tracker"])
-    tracker = spec.tracker.model_copy(update={"robot_from_tracker": fixed})
-    scan = simulate_panel(spec.model_copy(update={"tracker": tracker}), seed=3)
+    scan = simulate_panel(in_the_sample_cell(spec), seed=3)
     write_ply(scans / "panel.ply", scan.points)
     out = tmp_path_factory.mktemp("long-out")
     cells = [CELLS / f"{c}.yaml" for c in (SINGLE, STATIONS, TRACK)]
