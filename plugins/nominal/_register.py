@@ -226,10 +226,10 @@ def design_symmetry(
     own = Samples(
         nominal.points, nominal.seam, nominal.s, nominal.weights(), skin, wall, _own_kinds(nominal)
     )
-    if design is not None:
-        own = replace(own, unlike=unlike(design.as_found(), design))
-    coarse = thin(own, max(1, n // 1000))
     evidence = None if design is None else (design.as_found(), design)
+    if evidence is not None:
+        own = replace(own, unlike=unlike(*evidence))
+    coarse = thin(own, max(1, n // 1000))
     reason = place(coarse, own, nominal, gate_mm, seam_ids, seam_ids, evidence).reason
     return reason if "design is symmetric" in reason else ""
 
@@ -313,7 +313,13 @@ def nearly_as_good(best: Fit, other: Fit | None) -> bool:
     """
     if other is None:
         return False
-    return other.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm) or plausible(best, other)
+    return within_budget(best, other) or plausible(best, other)
+
+
+def within_budget(best: Fit, other: Fit) -> bool:
+    """``other``'s extra cost over ``best`` is within the deformation budget of the best's
+    RMS (``_assign.budget_mm2``)."""
+    return other.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm)
 
 
 def plausible(best: Fit, other: Fit) -> bool:
@@ -393,10 +399,9 @@ def _ambiguity(
     if np.all(nominal.kinds < 0):
         hint += "; seam kinds (a kind column, web or step) in the nominal file may also tell"
     example = _example(best.assignment, rival.assignment, curve_ids, seam_ids)
-    close = rival.cost_mm2 - best.cost_mm2 <= budget_mm2(best.rms_mm)
     how = (
         "nearly as well"
-        if close
+        if within_budget(best, rival)
         else f"within what deformation leaves (as much matched, RMS <= {PLAUSIBLE_RMS_MM:g} mm)"
     )
     if symmetric(nominal, rel):
